@@ -1,0 +1,99 @@
+"""The compiled passive-force callback (csrc/passive.c) and its installation as mjcb_passive.
+
+mjcb_passive is process-global. The C function recognizes the models built from models/fullcar.xml
+and leaves every other model alone; `installed()` sets it for the duration of a block and restores
+whatever was there before, refusing to replace somebody else's callback silently.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import ctypes
+import threading
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+_PASSIVE_T = ctypes.CFUNCTYPE(None, ctypes.c_void_p, ctypes.c_void_p)
+
+
+def _load() -> ctypes.CDLL:
+    here = Path(__file__).resolve().parent
+    found = sorted(here.glob("_passive*.so"))
+    if not found:
+        raise ImportError(
+            f"the compiled callback fullcar_mj/_passive*.so is missing in {here}: "
+            "install the package with `pip install -e .` (or run `make test`), which compiles it")
+    lib = ctypes.CDLL(str(found[0]))
+    built, running = lib.fullcar_mujoco_header_version(), mujoco.mj_version()
+    if built != running:
+        raise ImportError(
+            f"fullcar_mj's callback was compiled against MuJoCo {built} but MuJoCo {running} is "
+            "running: reinstall the package (`pip install -e .`) with the pinned mujoco")
+    lib.fullcar_static_offsets.argtypes = [ctypes.c_void_p, ctypes.POINTER(ctypes.c_double)]
+    lib.fullcar_static_offsets.restype = ctypes.c_int
+    lib.fullcar_is_model.argtypes = [ctypes.c_void_p]
+    lib.fullcar_is_model.restype = ctypes.c_int
+    return lib
+
+
+LIB = _load()
+HEADER_VERSION = LIB.fullcar_mujoco_header_version()
+#: The C function as a ctypes function pointer (what mujoco.set_mjcb_passive and Batch accept).
+PASSIVE = ctypes.cast(LIB.fullcar_passive, _PASSIVE_T)
+_ADDRESS = ctypes.cast(PASSIVE, ctypes.c_void_p).value
+
+_lock = threading.Lock()
+_depth = 0
+_previous = None
+
+
+def _is_ours(cb) -> bool:
+    if cb is None:
+        return False
+    try:
+        return ctypes.cast(cb, ctypes.c_void_p).value == _ADDRESS
+    except (TypeError, ctypes.ArgumentError):
+        return False
+
+
+@contextlib.contextmanager
+def installed():
+    """Install the callback for the duration of the block (re-entrant)."""
+    global _depth, _previous
+    with _lock:
+        if _depth == 0:
+            current = mujoco.get_mjcb_passive()
+            if current is not None and not _is_ours(current):
+                raise RuntimeError(
+                    "another mjcb_passive callback is installed; fullcar_mj will not replace it "
+                    "silently: uninstall it with mujoco.set_mjcb_passive(None) first")
+            _previous = current
+            mujoco.set_mjcb_passive(PASSIVE)
+        _depth += 1
+    try:
+        yield PASSIVE
+    finally:
+        with _lock:
+            _depth -= 1
+            if _depth == 0:
+                mujoco.set_mjcb_passive(_previous)
+                _previous = None
+
+
+def _model_ptr(m: mujoco.MjModel) -> int:
+    return m._address
+
+
+def static_offsets(m: mujoco.MjModel) -> np.ndarray:
+    """[D_sf, D_sr, D_tf, D_tr] as the compiled callback derives them from model m."""
+    out = (ctypes.c_double * 4)()
+    if not LIB.fullcar_static_offsets(_model_ptr(m), out):
+        raise ValueError("not a fullcar model (see fullcar_mj.model.check_layout)")
+    return np.array(out[:])
+
+
+def is_fullcar(m: mujoco.MjModel) -> bool:
+    """Whether the compiled callback recognizes m as a full-car model (and acts on it)."""
+    return bool(LIB.fullcar_is_model(_model_ptr(m)))

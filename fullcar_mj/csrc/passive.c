@@ -1,0 +1,168 @@
+// Passive forces of the Zhu & Ishitobi (2006) full-car model (shared/SPEC.md, section 2), installed
+// as mjcb_passive. Adds the suspension spring + asymmetric damper and the tire spring + damper of the
+// four corners to qfrc_passive as generalized forces; gravity is MuJoCo's own.
+//
+// Everything is read from the model itself, so each simulation of a mujoco.batch.Batch can carry its
+// own values: force-law and road parameters from the custom numerics, the geometry (a, b, s) from the
+// corner sites, masses from body_mass and g from opt.gravity. The static offsets D that make q = 0 an
+// equilibrium are derived here from those values on every call (they are a few pow() calls).
+//
+// Layout (written by models/fullcar.xml, checked by fullcar_mj.model.check_layout):
+//   numeric 0 "fullcar"    [format version, kinematics: 0 paper, 1 rigid]
+//   numeric 1 "suspension" [k_sf k_sr n_sf n_sr c_up c_down]
+//   numeric 2 "tire"       [k_tf k_tr n_tf n_tr c_t]
+//   numeric 3 "road"       [A f alpha_deg beta_deg psi0]
+//   sites 0..3 corners fl fr rl rr (on body 1, the chassis); sites 4..7 hubs fl fr rl rr
+//   dofs 0 heave, 1 pitch (theta), 2 roll (phi), 3..6 wheels fl fr rl rr; bodies 2..5 the wheels
+//
+// Reentrant: no static mutable state, no mju_error; it may run on several threads at once.
+
+#include <math.h>
+#include <string.h>
+
+#include <mujoco/mujoco.h>
+
+#define NCORNER 4
+#define FULLCAR_FORMAT 1
+
+// The callback is process-global: it must leave every other model alone.
+static int is_fullcar(const mjModel* m) {
+  return m->nv == 7 && m->nsite >= 2 * NCORNER && m->nbody >= 2 + NCORNER && m->nnumeric >= 4 &&
+         m->numeric_size[0] >= 2 && m->numeric_size[1] >= 6 && m->numeric_size[2] >= 5 &&
+         m->numeric_size[3] >= 5 && strcmp(m->names + m->name_numericadr[0], "fullcar") == 0 &&
+         m->numeric_data[m->numeric_adr[0]] == FULLCAR_FORMAT;
+}
+
+// Signed power sgn(x)|x|^n: the paper's force law for springs and tires.
+static mjtNum spow(mjtNum x, mjtNum n) {
+  return x >= 0 ? pow(x, n) : -pow(-x, n);
+}
+
+// Per-corner constants derived from the model.
+typedef struct {
+  mjtNum Ks[NCORNER], ns[NCORNER], Ds[NCORNER];  // suspension K_s = 100^(n-1) k, exponent, offset
+  mjtNum Kt[NCORNER], nt[NCORNER], Dt[NCORNER];  // tire
+  mjtNum sigma_half_s[NCORNER], lever[NCORNER];  // sigma_k s/2 and l_k (-a front, +b rear)
+  mjtNum c_up, c_down, c_t;
+} Corners;
+
+static void derive(const mjModel* m, Corners* c) {
+  const mjtNum* su = m->numeric_data + m->numeric_adr[1];
+  const mjtNum* ti = m->numeric_data + m->numeric_adr[2];
+  const mjtNum g = -m->opt.gravity[2];
+  const mjtNum m_s = m->body_mass[1];
+  const mjtNum a = m->site_pos[3 * 0 + 0];   // corner_fl x
+  const mjtNum b = -m->site_pos[3 * 2 + 0];  // corner_rl x
+  // Centimetre-based stiffness of the paper converted to SI: K = 100^(n-1) k.
+  const mjtNum Ksf = pow(100.0, su[2] - 1) * su[0], Ksr = pow(100.0, su[3] - 1) * su[1];
+  const mjtNum Ktf = pow(100.0, ti[2] - 1) * ti[0], Ktr = pow(100.0, ti[3] - 1) * ti[1];
+  // Static loads: a front spring carries b m_s g / (2(a+b)), a rear one a m_s g / (2(a+b)); each
+  // tire carries its spring's load plus its own wheel's weight.
+  const mjtNum Wsf = b * m_s * g / (2 * (a + b)), Wsr = a * m_s * g / (2 * (a + b));
+  const mjtNum Dsf = pow(Wsf / Ksf, 1 / su[2]), Dsr = pow(Wsr / Ksr, 1 / su[3]);
+  for (int k = 0; k < NCORNER; k++) {
+    const int front = k < 2;
+    const mjtNum Wt = (front ? Wsf : Wsr) + m->body_mass[2 + k] * g;
+    c->Ks[k] = front ? Ksf : Ksr;
+    c->ns[k] = front ? su[2] : su[3];
+    c->Ds[k] = front ? Dsf : Dsr;
+    c->Kt[k] = front ? Ktf : Ktr;
+    c->nt[k] = front ? ti[2] : ti[3];
+    c->Dt[k] = pow(Wt / c->Kt[k], 1 / c->nt[k]);
+    c->sigma_half_s[k] = m->site_pos[3 * k + 1];  // +s/2 left, -s/2 right
+    c->lever[k] = -m->site_pos[3 * k + 0];        // -a front, +b rear
+  }
+  c->c_up = su[4];
+  c->c_down = su[5];
+  c->c_t = ti[4];
+}
+
+// Road heights r_k and rates at time t; corner order fl fr rl rr.
+// r_fr = A sin(psi), r_fl = A sin(psi + beta), r_rr = A sin(psi + alpha), r_rl = ... + alpha + beta.
+static void road(const mjModel* m, mjtNum t, mjtNum r[NCORNER], mjtNum dr[NCORNER]) {
+  const mjtNum* ro = m->numeric_data + m->numeric_adr[3];
+  const mjtNum A = ro[0], omega = 2 * mjPI * ro[1];
+  const mjtNum alpha = ro[2] * (mjPI / 180), beta = ro[3] * (mjPI / 180);
+  const mjtNum psi = omega * t + ro[4];
+  const mjtNum phase[NCORNER] = {beta, 0, alpha + beta, alpha};
+  for (int k = 0; k < NCORNER; k++) {
+    r[k] = A * sin(psi + phase[k]);
+    dr[k] = A * omega * cos(psi + phase[k]);
+  }
+}
+
+// Suspension force, positive in tension: spring about its static offset plus asymmetric damper
+// (c_up in rebound, dDelta >= 0; c_down in compression).
+static mjtNum suspension(const Corners* c, int k, mjtNum delta, mjtNum ddelta) {
+  const mjtNum damping = ddelta >= 0 ? c->c_up : c->c_down;
+  return c->Ks[k] * spow(delta - c->Ds[k], c->ns[k]) + damping * ddelta;
+}
+
+static mjtNum tire(const Corners* c, int k, mjtNum z, mjtNum dz, mjtNum r, mjtNum dr) {
+  return c->Kt[k] * spow(z - r - c->Dt[k], c->nt[k]) + c->c_t * (dz - dr);
+}
+
+void fullcar_passive(const mjModel* m, mjData* d) {
+  if (!is_fullcar(m)) return;
+  Corners c;
+  derive(m, &c);
+  mjtNum r[NCORNER], dr[NCORNER];
+  road(m, d->time, r, dr);
+  const int rigid = m->numeric_data[m->numeric_adr[0] + 1] != 0;
+
+  const mjtNum* q = d->qpos;
+  const mjtNum* v = d->qvel;
+  mjtNum* f = d->qfrc_passive;
+  const mjtNum z = q[0], theta = q[1], phi = q[2];
+  const mjtNum sphi = sin(phi), cphi = cos(phi), sth = sin(theta), cth = cos(theta);
+
+  for (int k = 0; k < NCORNER; k++) {
+    const mjtNum zk = q[3 + k], dzk = v[3 + k];
+    mjtNum F;
+    if (!rigid) {
+      // Paper kinematics: Delta = z_s + sigma s/2 sin(phi) + l sin(theta) - z_k; the generalized
+      // force is -F dDelta/dq (tension pulls the body down and the wheel up).
+      const mjtNum delta = z + c.sigma_half_s[k] * sphi + c.lever[k] * sth - zk;
+      const mjtNum droll = c.sigma_half_s[k] * cphi, dpitch = c.lever[k] * cth;
+      const mjtNum ddelta = v[0] + droll * v[2] + dpitch * v[1] - dzk;
+      F = suspension(&c, k, delta, ddelta);
+      f[0] -= F;
+      f[1] -= F * dpitch;
+      f[2] -= F * droll;
+      f[3 + k] += F;
+    } else {
+      // Rigid kinematics: Delta is the change of the vertical corner-to-hub distance from its value
+      // at q = 0, taken from MuJoCo's site positions; forces go through the site Jacobian.
+      const int corner = k, hub = NCORNER + k, wheel = 2 + k;
+      const mjtNum rest = (m->body_pos[3 * 1 + 2] + m->site_pos[3 * corner + 2]) -
+                          (m->body_pos[3 * wheel + 2] + m->site_pos[3 * hub + 2]);
+      const mjtNum delta = d->site_xpos[3 * corner + 2] - d->site_xpos[3 * hub + 2] - rest;
+      mjtNum jac[3 * 7];
+      mj_jacSite(m, d, jac, NULL, corner);
+      const mjtNum* jz = jac + 2 * 7;  // z row, chassis dofs 0..2 only
+      const mjtNum ddelta = jz[0] * v[0] + jz[1] * v[1] + jz[2] * v[2] - dzk;
+      F = suspension(&c, k, delta, ddelta);
+      for (int i = 0; i < 3; i++) f[i] -= F * jz[i];
+      f[3 + k] += F;
+    }
+    f[3 + k] -= tire(&c, k, zk, dzk, r[k], dr[k]);
+  }
+}
+
+// Static offsets [D_sf, D_sr, D_tf, D_tr] as the callback derives them, for inspection and tests.
+int fullcar_static_offsets(const mjModel* m, mjtNum out[4]) {
+  if (!is_fullcar(m)) return 0;
+  Corners c;
+  derive(m, &c);
+  out[0] = c.Ds[0];
+  out[1] = c.Ds[2];
+  out[2] = c.Dt[0];
+  out[3] = c.Dt[2];
+  return 1;
+}
+
+// The MuJoCo version whose headers this file was compiled against; fullcar_mj refuses to run with
+// another library version.
+int fullcar_mujoco_header_version(void) { return mjVERSION_HEADER; }
+
+int fullcar_is_model(const mjModel* m) { return is_fullcar(m); }
