@@ -30,7 +30,8 @@
 
   <!-- timestep = 1 / (f * 128): 128 RK4 steps per forcing period at the default f = 3.2 Hz -->
   <option timestep="0.00244140625" integrator="RK4" gravity="0 0 -9.81">
-    <flag contact="disable"/>
+    <!-- no contacts, limits or equality constraints exist: skip the constraint pipeline -->
+    <flag contact="disable" constraint="disable"/>
   </option>
 
   <custom>

@@ -15,7 +15,8 @@
 //   sites 0..3 corners fl fr rl rr (on body 1, the chassis); sites 4..7 hubs fl fr rl rr
 //   dofs 0 heave, 1 pitch (theta), 2 roll (phi), 3..6 wheels fl fr rl rr; bodies 2..5 the wheels
 //
-// Reentrant: no static mutable state, no mju_error; it may run on several threads at once.
+// Reentrant: no mju_error, and no shared mutable state (the only static is a per-thread cache of
+// the derived constants, validated against its inputs); it may run on several threads at once.
 
 #include <math.h>
 #include <string.h>
@@ -33,9 +34,20 @@ static int is_fullcar(const mjModel* m) {
          m->numeric_data[m->numeric_adr[0]] == FULLCAR_FORMAT;
 }
 
-// Signed power sgn(x)|x|^n: the paper's force law for springs and tires.
+// Signed power sgn(x)|x|^n: the paper's force law for springs and tires. The paper's exponents
+// 1.5 and 1.25 take square roots instead of pow(), which is most of the callback's cost otherwise;
+// the results agree with pow() to an ulp or two.
 static mjtNum spow(mjtNum x, mjtNum n) {
-  return x >= 0 ? pow(x, n) : -pow(-x, n);
+  const mjtNum ax = fabs(x);
+  mjtNum y;
+  if (n == 1.5) {
+    y = ax * sqrt(ax);
+  } else if (n == 1.25) {
+    y = ax * sqrt(sqrt(ax));
+  } else {
+    y = pow(ax, n);
+  }
+  return x >= 0 ? y : -y;
 }
 
 // Per-corner constants derived from the model.
@@ -44,7 +56,29 @@ typedef struct {
   mjtNum Kt[NCORNER], nt[NCORNER], Dt[NCORNER];  // tire
   mjtNum sigma_half_s[NCORNER], lever[NCORNER];  // sigma_k s/2 and l_k (-a front, +b rear)
   mjtNum c_up, c_down, c_t;
+  mjtNum A, omega, psi0, cos_phase[NCORNER], sin_phase[NCORNER];  // road
 } Corners;
+
+// Everything derive() reads. Corners are a pure function of these values.
+#define NKEY 32
+static void derive_key(const mjModel* m, mjtNum key[NKEY]) {
+  const mjtNum* su = m->numeric_data + m->numeric_adr[1];
+  const mjtNum* ti = m->numeric_data + m->numeric_adr[2];
+  const mjtNum* ro = m->numeric_data + m->numeric_adr[3];
+  int i = 0;
+  for (int j = 0; j < 6; j++) key[i++] = su[j];
+  for (int j = 0; j < 5; j++) key[i++] = ti[j];
+  for (int j = 0; j < 5; j++) key[i++] = ro[j];
+  for (int j = 1; j < 2 + NCORNER; j++) key[i++] = m->body_mass[j];
+  key[i++] = m->opt.gravity[2];
+  for (int k = 0; k < NCORNER; k++) {
+    key[i++] = m->site_pos[3 * k + 0];
+    key[i++] = m->site_pos[3 * k + 1];
+  }
+  // i == 6 + 5 + 5 + 5 + 1 + 8 == 30
+  key[i++] = 0;
+  key[i++] = 0;
+}
 
 static void derive(const mjModel* m, Corners* c) {
   const mjtNum* su = m->numeric_data + m->numeric_adr[1];
@@ -75,19 +109,49 @@ static void derive(const mjModel* m, Corners* c) {
   c->c_up = su[4];
   c->c_down = su[5];
   c->c_t = ti[4];
+  const mjtNum* ro = m->numeric_data + m->numeric_adr[3];
+  const mjtNum alpha = ro[2] * (mjPI / 180), beta = ro[3] * (mjPI / 180);
+  const mjtNum phase[NCORNER] = {beta, 0, alpha + beta, alpha};  // fl fr rl rr, relative to fr
+  c->A = ro[0];
+  c->omega = 2 * mjPI * ro[1];
+  c->psi0 = ro[4];
+  for (int k = 0; k < NCORNER; k++) {
+    c->cos_phase[k] = cos(phase[k]);
+    c->sin_phase[k] = sin(phase[k]);
+  }
+}
+
+// The derived constants cost a dozen pow() calls, as much as the forces themselves. Each thread
+// keeps the last result with the exact inputs it came from, so a batch that swaps per-simulation
+// parameters between calls still always gets the constants of the model at hand.
+typedef struct {
+  int valid;
+  mjtNum key[NKEY];
+  Corners corners;
+} Cache;
+
+static _Thread_local Cache cache;
+
+static const Corners* corners(const mjModel* m) {
+  mjtNum key[NKEY];
+  derive_key(m, key);
+  if (!cache.valid || memcmp(key, cache.key, sizeof(key)) != 0) {
+    derive(m, &cache.corners);
+    memcpy(cache.key, key, sizeof(key));
+    cache.valid = 1;
+  }
+  return &cache.corners;
 }
 
 // Road heights r_k and rates at time t; corner order fl fr rl rr.
-// r_fr = A sin(psi), r_fl = A sin(psi + beta), r_rr = A sin(psi + alpha), r_rl = ... + alpha + beta.
-static void road(const mjModel* m, mjtNum t, mjtNum r[NCORNER], mjtNum dr[NCORNER]) {
-  const mjtNum* ro = m->numeric_data + m->numeric_adr[3];
-  const mjtNum A = ro[0], omega = 2 * mjPI * ro[1];
-  const mjtNum alpha = ro[2] * (mjPI / 180), beta = ro[3] * (mjPI / 180);
-  const mjtNum psi = omega * t + ro[4];
-  const mjtNum phase[NCORNER] = {beta, 0, alpha + beta, alpha};
+// r_fr = A sin(psi), r_fl = A sin(psi + beta), r_rr = A sin(psi + alpha), r_rl = ... + alpha + beta,
+// psi = omega t + psi0; the phase shifts are applied by the angle-sum identities.
+static void road(const Corners* c, mjtNum t, mjtNum r[NCORNER], mjtNum dr[NCORNER]) {
+  const mjtNum psi = c->omega * t + c->psi0;
+  const mjtNum s = sin(psi), co = cos(psi);
   for (int k = 0; k < NCORNER; k++) {
-    r[k] = A * sin(psi + phase[k]);
-    dr[k] = A * omega * cos(psi + phase[k]);
+    r[k] = c->A * (s * c->cos_phase[k] + co * c->sin_phase[k]);
+    dr[k] = c->A * c->omega * (co * c->cos_phase[k] - s * c->sin_phase[k]);
   }
 }
 
@@ -104,10 +168,9 @@ static mjtNum tire(const Corners* c, int k, mjtNum z, mjtNum dz, mjtNum r, mjtNu
 
 void fullcar_passive(const mjModel* m, mjData* d) {
   if (!is_fullcar(m)) return;
-  Corners c;
-  derive(m, &c);
+  const Corners* c = corners(m);
   mjtNum r[NCORNER], dr[NCORNER];
-  road(m, d->time, r, dr);
+  road(c, d->time, r, dr);
   const int rigid = m->numeric_data[m->numeric_adr[0] + 1] != 0;
 
   const mjtNum* q = d->qpos;
@@ -122,10 +185,10 @@ void fullcar_passive(const mjModel* m, mjData* d) {
     if (!rigid) {
       // Paper kinematics: Delta = z_s + sigma s/2 sin(phi) + l sin(theta) - z_k; the generalized
       // force is -F dDelta/dq (tension pulls the body down and the wheel up).
-      const mjtNum delta = z + c.sigma_half_s[k] * sphi + c.lever[k] * sth - zk;
-      const mjtNum droll = c.sigma_half_s[k] * cphi, dpitch = c.lever[k] * cth;
+      const mjtNum delta = z + c->sigma_half_s[k] * sphi + c->lever[k] * sth - zk;
+      const mjtNum droll = c->sigma_half_s[k] * cphi, dpitch = c->lever[k] * cth;
       const mjtNum ddelta = v[0] + droll * v[2] + dpitch * v[1] - dzk;
-      F = suspension(&c, k, delta, ddelta);
+      F = suspension(c, k, delta, ddelta);
       f[0] -= F;
       f[1] -= F * dpitch;
       f[2] -= F * droll;
@@ -141,11 +204,11 @@ void fullcar_passive(const mjModel* m, mjData* d) {
       mj_jacSite(m, d, jac, NULL, corner);
       const mjtNum* jz = jac + 2 * 7;  // z row, chassis dofs 0..2 only
       const mjtNum ddelta = jz[0] * v[0] + jz[1] * v[1] + jz[2] * v[2] - dzk;
-      F = suspension(&c, k, delta, ddelta);
+      F = suspension(c, k, delta, ddelta);
       for (int i = 0; i < 3; i++) f[i] -= F * jz[i];
       f[3 + k] += F;
     }
-    f[3 + k] -= tire(&c, k, zk, dzk, r[k], dr[k]);
+    f[3 + k] -= tire(c, k, zk, dzk, r[k], dr[k]);
   }
 }
 

@@ -1,0 +1,1 @@
+"""Engine-agnostic analysis of trajectories: Poincare sections and frequency-response features (numpy/scipy only)."""

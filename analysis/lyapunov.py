@@ -1,0 +1,796 @@
+"""Lyapunov-exponent estimators (engine-agnostic: numpy + scipy only).
+
+Three estimators, one function per concept (DynamicalSystems.jl vocabulary,
+``scipy.integrate.solve_ivp`` calling style):
+
+* :func:`lyapunov` -- largest exponent by Benettin's two-trajectory method
+  (reference + perturbed trajectory, renormalised to ``d0``).
+* :func:`lyapunovspectrum` -- the ``k`` largest exponents by QR
+  re-orthonormalisation of products of tangent maps (Benettin et al. 1980,
+  Shimada & Nagashima 1979).
+* :func:`wolf` -- Wolf et al. (1985) fixed-evolution-time estimate of the
+  largest exponent from one scalar time series (delay embedding).
+
+Units
+-----
+All exponents are returned both in *nats per unit of* ``dt`` (field
+``lambda1`` / ``exponents``; 1/s when ``dt`` is in seconds, "per iteration"
+for maps with ``dt = 1``) and in *bits per unit of* ``dt`` (``*_bits``;
+Wolf's unit, bits/s).  ``1 bit = ln 2 nats``: ``lambda_bits =
+lambda_nats / ln 2``.  Every result carries a ``units`` string.
+
+Degenerate situations never produce a silent number: invalid parameters raise
+:class:`ValueError` naming the parameter and its allowed range; numerical
+break-down during the run (separation underflow to exactly 0, non-finite
+states) returns NaN exponents with a non-empty ``reason`` field.
+
+See ``docs/lyapunov.md`` for method notes and the choice of tolerances.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Callable, Optional
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+__all__ = [
+    "BITS_PER_NAT",
+    "to_bits",
+    "to_nats",
+    "LyapunovResult",
+    "SpectrumResult",
+    "WolfResult",
+    "lyapunov",
+    "lyapunovspectrum",
+    "wolf",
+]
+
+#: Number of bits in one nat (1/ln 2 ~= 1.4427).
+BITS_PER_NAT: float = 1.0 / math.log(2.0)
+
+_UNITS_NATS = "nats per unit of dt (1/s when dt is in seconds; per iteration for maps with dt=1)"
+_UNITS_BITS = "bits per unit of dt (bits/s when dt is in seconds)"
+
+
+def to_bits(x):
+    """Convert an exponent (or array of exponents) from nats to bits: x / ln 2."""
+    return np.asarray(x, dtype=float) * BITS_PER_NAT if np.ndim(x) else float(x) * BITS_PER_NAT
+
+
+def to_nats(x):
+    """Convert an exponent (or array of exponents) from bits to nats: x * ln 2."""
+    return np.asarray(x, dtype=float) / BITS_PER_NAT if np.ndim(x) else float(x) / BITS_PER_NAT
+
+
+# --------------------------------------------------------------------------
+# result objects
+# --------------------------------------------------------------------------
+@dataclass(frozen=True)
+class LyapunovResult:
+    """Result of :func:`lyapunov` (largest exponent, two-trajectory method).
+
+    Attributes
+    ----------
+    lambda1 : float
+        Largest exponent in nats per unit of ``dt`` (1/s). NaN on failure.
+    lambda1_bits : float
+        Same in bits per unit of ``dt`` (bits/s).
+    stderr, stderr_bits : float
+        Standard error from the spread of the ``n_segments`` consecutive
+        segment estimates, ``std(ddof=1) / sqrt(n_segments)``.
+    running : ndarray, shape (m,)
+        Running estimate (nats per unit of dt) after each renormalisation.
+    times : ndarray, shape (m,)
+        Accumulation time (after the transient) at each renormalisation.
+    segments : ndarray, shape (n_segments,)
+        The per-segment estimates (nats per unit of dt).
+    n, dt, d0, renorm_every, n_segments, transient : the run parameters.
+    units : str
+        Units of ``lambda1``/``stderr``/``running`` (``units_bits`` for bits).
+    reason : str
+        Empty on success; explanation when the exponent is NaN.
+    """
+
+    lambda1: float
+    lambda1_bits: float
+    stderr: float
+    stderr_bits: float
+    running: np.ndarray
+    times: np.ndarray
+    segments: np.ndarray
+    n: int
+    dt: float
+    d0: float
+    renorm_every: int
+    n_segments: int
+    transient: int
+    units: str = _UNITS_NATS
+    units_bits: str = _UNITS_BITS
+    reason: str = ""
+
+    @property
+    def ok(self) -> bool:
+        return self.reason == "" and bool(np.isfinite(self.lambda1))
+
+
+@dataclass(frozen=True)
+class SpectrumResult:
+    """Result of :func:`lyapunovspectrum` (QR method).
+
+    Attributes
+    ----------
+    exponents, exponents_bits : ndarray, shape (k,)
+        Exponents sorted in descending order (nats resp. bits per unit of dt).
+    stderr, stderr_bits : ndarray, shape (k,)
+        Per-exponent standard error from ``n_segments`` consecutive segments.
+    running : ndarray, shape (n, k)
+        Running estimates after every interval (columns in the same
+        descending order as ``exponents``).
+    times : ndarray, shape (n,)
+    sum, sum_bits, sum_stderr : float
+        Sum of the ``k`` exponents (for ``k = d`` this is the time-averaged
+        trace of the Jacobian of the flow, i.e. the phase-volume contraction
+        rate) and its segment standard error (nats per unit of dt).
+    k, d, n, dt, n_segments, transient : run parameters.
+    units, units_bits, reason : as in :class:`LyapunovResult`.
+    """
+
+    exponents: np.ndarray
+    exponents_bits: np.ndarray
+    stderr: np.ndarray
+    stderr_bits: np.ndarray
+    running: np.ndarray
+    times: np.ndarray
+    sum: float
+    sum_bits: float
+    sum_stderr: float
+    k: int
+    d: int
+    n: int
+    dt: float
+    n_segments: int
+    transient: int
+    units: str = _UNITS_NATS
+    units_bits: str = _UNITS_BITS
+    reason: str = ""
+
+    @property
+    def lambda1(self) -> float:
+        return float(self.exponents[0])
+
+    @property
+    def ok(self) -> bool:
+        return self.reason == "" and bool(np.all(np.isfinite(self.exponents)))
+
+
+@dataclass(frozen=True)
+class WolfResult:
+    """Result of :func:`wolf` (Wolf et al. 1985 fixed-evolution-time method).
+
+    Attributes
+    ----------
+    lambda1_bits : float
+        Largest exponent estimate in bits per unit of dt (bits/s; Wolf's unit).
+    lambda1 : float
+        Same in nats per unit of dt (1/s).
+    stderr_bits, stderr : float
+        Standard error from 10 consecutive segments of the evolution steps
+        (NaN when fewer than 20 evolution steps).
+    running : ndarray
+        Running estimate (bits per unit of dt) after each evolution interval.
+    times : ndarray
+        Accumulated evolution time at each entry of ``running``.
+    n_evolutions : int
+        Number of evolution intervals accumulated.
+    n_replacements : int
+        How many times the neighbour was replaced by a new point.
+    n_kept : int
+        How many times no admissible replacement was found and the evolved
+        neighbour was kept.
+    dim, tau, evolve, theiler : int
+        Embedding dimension, delay (samples), evolution time (samples),
+        Theiler window (samples).
+    min_scale, max_scale, max_angle : float
+        Scale limits (signal units) and orientation limit (rad) actually used.
+    attractor_scale : float
+        Peak-to-peak extent of the signal (the reference for the defaults).
+    units, units_bits, reason : as in :class:`LyapunovResult`.
+    """
+
+    lambda1_bits: float
+    lambda1: float
+    stderr_bits: float
+    stderr: float
+    running: np.ndarray
+    times: np.ndarray
+    n_evolutions: int
+    n_replacements: int
+    n_kept: int
+    dim: int
+    tau: int
+    evolve: int
+    theiler: int
+    min_scale: float
+    max_scale: float
+    max_angle: float
+    attractor_scale: float
+    dt: float
+    units: str = _UNITS_NATS
+    units_bits: str = _UNITS_BITS
+    reason: str = ""
+
+    @property
+    def ok(self) -> bool:
+        return self.reason == "" and bool(np.isfinite(self.lambda1))
+
+
+# --------------------------------------------------------------------------
+# helpers
+# --------------------------------------------------------------------------
+def _check_int(name, value, minimum):
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)):
+        raise ValueError(f"{name} must be an integer >= {minimum}, got {value!r}")
+    value = int(value)
+    if value < minimum:
+        raise ValueError(f"{name} must be an integer >= {minimum}, got {value}")
+    return value
+
+
+def _check_dt(dt):
+    try:
+        dt = float(dt)
+    except (TypeError, ValueError):
+        raise ValueError(f"dt must be a finite number > 0, got {dt!r}") from None
+    if not (np.isfinite(dt) and dt > 0):
+        raise ValueError(f"dt must be a finite number > 0, got {dt!r}")
+    return dt
+
+
+def _check_state(x0):
+    x0 = np.array(x0, dtype=float)
+    if x0.ndim != 1 or x0.size == 0:
+        raise ValueError(f"x0 must be a non-empty 1-D state vector, got shape {x0.shape}")
+    if not np.all(np.isfinite(x0)):
+        raise ValueError("x0 must be finite (contains NaN or inf)")
+    return x0
+
+
+def _segment_rates(logs, interval_time, n_segments):
+    """Per-segment rates from per-interval log growth values."""
+    parts = np.array_split(np.asarray(logs, dtype=float), n_segments)
+    return np.array([p.sum(axis=0) / (len(p) * interval_time) for p in parts])
+
+
+def _stderr(seg):
+    n_seg = seg.shape[0]
+    return np.std(seg, axis=0, ddof=1) / np.sqrt(n_seg)
+
+
+def _make_rng(rng):
+    if rng is None:
+        return np.random.default_rng(0)
+    if isinstance(rng, np.random.Generator):
+        return rng
+    return np.random.default_rng(rng)
+
+
+# --------------------------------------------------------------------------
+# 1. two-trajectory (Benettin) largest exponent
+# --------------------------------------------------------------------------
+def lyapunov(
+    step: Callable[[np.ndarray], np.ndarray],
+    x0,
+    dt: float,
+    n: int,
+    *,
+    d0: float = 1e-8,
+    transient: int = 0,
+    renorm_every: int = 1,
+    n_segments: int = 10,
+    rng=None,
+) -> LyapunovResult:
+    """Largest Lyapunov exponent by Benettin's two-trajectory method.
+
+    Parameters
+    ----------
+    step : callable
+        ``step(X) -> X_next``: advances an array of states ``X`` of shape
+        ``(k, d)`` by one interval ``dt`` and returns the new ``(k, d)``
+        array.  It is always called with ``k = 2`` (row 0: reference
+        trajectory, row 1: perturbed trajectory), so a batch simulator can
+        advance both in one call.  For a periodically forced system the
+        natural interval is one forcing period (the map is then autonomous).
+    x0 : array_like, shape (d,)
+        Initial state of the reference trajectory.
+    dt : float
+        Length of one interval (seconds; use 1 for maps).
+    n : int
+        Number of accumulated intervals (after the transient). Must be a
+        multiple of ``renorm_every`` with ``n // renorm_every >= 2*n_segments``.
+    d0 : float
+        Initial/renormalised Euclidean separation in state units; allowed
+        range ``(100*eps*scale, 1e-2*scale]`` with ``scale = max(1, ||x0||)``.
+    transient : int
+        Intervals run first (with renormalisation, so the perturbation aligns
+        with the most unstable direction) without accumulating.
+    renorm_every : int
+        Renormalise the separation back to ``d0`` every this many intervals.
+    n_segments : int
+        Number of consecutive segments used for the standard error (>= 2).
+    rng : None, int or numpy.random.Generator
+        Source of the random initial perturbation direction; ``None`` uses a
+        fixed seed (0) so results are reproducible.
+
+    Returns
+    -------
+    LyapunovResult
+        ``lambda1`` in nats per unit of dt (1/s); NaN with ``reason`` when the
+        separation underflows to exactly zero or a state becomes non-finite.
+    """
+    x0 = _check_state(x0)
+    dt = _check_dt(dt)
+    n = _check_int("n", n, 1)
+    transient = _check_int("transient", transient, 0)
+    renorm_every = _check_int("renorm_every", renorm_every, 1)
+    n_segments = _check_int("n_segments", n_segments, 2)
+    scale = max(1.0, float(np.linalg.norm(x0)))
+    d0_lo, d0_hi = 100 * np.finfo(float).eps * scale, 1e-2 * scale
+    try:
+        d0 = float(d0)
+    except (TypeError, ValueError):
+        raise ValueError(f"d0 must be a number in ({d0_lo:.3g}, {d0_hi:.3g}], got {d0!r}") from None
+    if not (np.isfinite(d0) and d0_lo < d0 <= d0_hi):
+        raise ValueError(
+            f"d0 must lie in (100*eps*scale, 1e-2*scale] = ({d0_lo:.3g}, {d0_hi:.3g}] "
+            f"with scale = max(1, ||x0||) = {scale:.3g}; got d0 = {d0!r}"
+        )
+    if n % renorm_every:
+        raise ValueError(f"n must be a multiple of renorm_every={renorm_every}, got n={n}")
+    m = n // renorm_every
+    if m < 2 * n_segments:
+        raise ValueError(
+            f"n too small: n // renorm_every = {m} renormalisations, need >= 2*n_segments = "
+            f"{2 * n_segments} (increase n or decrease n_segments)"
+        )
+
+    d = x0.size
+    u = _make_rng(rng).standard_normal(d)
+    u /= np.linalg.norm(u)
+    X = np.vstack([x0, x0 + d0 * u])
+
+    logs = np.empty(m)
+    log_d0 = math.log(d0)
+    total = transient + n
+    reason = ""
+    count = 0  # accumulated renormalisations
+    since = 0
+    for it in range(1, total + 1):
+        X = np.array(step(X), dtype=float)  # own copy: X[1] is modified in place below
+        if X.shape != (2, d):
+            raise ValueError(f"step must return an array of shape (2, {d}), got {X.shape}")
+        since += 1
+        in_transient = it <= transient
+        if since < renorm_every and it != transient:
+            continue
+        since = 0
+        if not np.all(np.isfinite(X)):
+            reason = (
+                f"overflow/divergence: non-finite state after interval {it} "
+                f"({'transient' if in_transient else 'accumulation'}); the trajectory "
+                "diverges or the step failed -- no exponent can be computed"
+            )
+            break
+        delta = X[1] - X[0]
+        dist = float(np.linalg.norm(delta))
+        if not np.isfinite(dist):
+            reason = f"overflow: separation is non-finite after interval {it}"
+            break
+        if dist == 0.0:
+            xnorm = float(np.linalg.norm(X[0]))
+            if d0 <= 1e3 * np.finfo(float).eps * xnorm:
+                reason = (
+                    f"underflow: separation became exactly 0 after interval {it} because d0 = "
+                    f"{d0:.3g} is below the floating-point resolution of the state "
+                    f"(||x|| = {xnorm:.3g}); the state is growing without bound (divergence / "
+                    "imminent overflow) or d0 is too small for this state magnitude"
+                )
+                break
+            reason = (
+                f"underflow: separation became exactly 0 after interval {it}; the perturbed and "
+                "reference trajectories coincide (contraction below floating-point resolution or a "
+                "step that collapses states). Increase d0 or decrease renorm_every."
+            )
+            break
+        if not in_transient:
+            logs[count] = math.log(dist) - log_d0
+            count += 1
+        X[1] = X[0] + delta * (d0 / dist)
+
+    interval_time = renorm_every * dt
+    times = interval_time * np.arange(1, count + 1)
+    running = np.cumsum(logs[:count]) / times if count else np.empty(0)
+    if reason:
+        nan = float("nan")
+        return LyapunovResult(nan, nan, nan, nan, running, times, np.full(n_segments, nan), n, dt,
+                              d0, renorm_every, n_segments, transient, reason=reason)
+    lam = float(logs.sum() / (m * interval_time))
+    seg = _segment_rates(logs, interval_time, n_segments)
+    err = float(_stderr(seg))
+    return LyapunovResult(
+        lambda1=lam,
+        lambda1_bits=lam * BITS_PER_NAT,
+        stderr=err,
+        stderr_bits=err * BITS_PER_NAT,
+        running=running,
+        times=times,
+        segments=seg,
+        n=n,
+        dt=dt,
+        d0=d0,
+        renorm_every=renorm_every,
+        n_segments=n_segments,
+        transient=transient,
+    )
+
+
+# --------------------------------------------------------------------------
+# 2. QR spectrum
+# --------------------------------------------------------------------------
+def lyapunovspectrum(
+    tangent_step: Callable[[np.ndarray], tuple],
+    x0,
+    dt: float,
+    n: int,
+    *,
+    k: Optional[int] = None,
+    transient: int = 0,
+    n_segments: int = 10,
+) -> SpectrumResult:
+    """The ``k`` largest Lyapunov exponents by QR re-orthonormalisation.
+
+    Parameters
+    ----------
+    tangent_step : callable
+        ``tangent_step(x) -> (x_next, J)``: advances one state ``x`` (shape
+        ``(d,)``) by one interval ``dt`` and returns the new state and the
+        Jacobian ``J = d x_next / d x`` of that interval (shape ``(d, d)``),
+        e.g. from variational equations integrated alongside the state.
+    x0 : array_like, shape (d,)
+    dt : float
+        Interval length (seconds; 1 for maps).
+    n : int
+        Number of accumulated intervals; ``n >= 2*n_segments``.
+    k : int, optional
+        Number of exponents (1 <= k <= d; default d).
+    transient : int
+        Intervals run first (with QR, so the frame aligns) without accumulating.
+    n_segments : int
+        Number of consecutive segments for the per-exponent standard error.
+
+    Returns
+    -------
+    SpectrumResult
+        Exponents sorted descending, nats (1/s) and bits per unit of dt.
+        The QR re-orthonormalisation is done after every interval; the sum
+        of the ``d`` exponents equals the average of ``log|det J|`` / dt.
+    """
+    x = _check_state(x0)
+    dt = _check_dt(dt)
+    n = _check_int("n", n, 1)
+    transient = _check_int("transient", transient, 0)
+    n_segments = _check_int("n_segments", n_segments, 2)
+    d = x.size
+    if k is None:
+        k = d
+    k = _check_int("k", k, 1)
+    if k > d:
+        raise ValueError(f"k must lie in [1, d={d}], got k={k}")
+    if n < 2 * n_segments:
+        raise ValueError(f"n too small: need n >= 2*n_segments = {2 * n_segments}, got n={n}")
+
+    Q = np.eye(d)[:, :k]
+    logs = np.empty((n, k))
+    reason = ""
+    count = 0
+    for it in range(1, transient + n + 1):
+        out = tangent_step(x)
+        try:
+            x_new, J = out
+        except (TypeError, ValueError):
+            raise ValueError("tangent_step must return a tuple (x_next, J)") from None
+        x_new = np.asarray(x_new, dtype=float)
+        J = np.asarray(J, dtype=float)
+        if x_new.shape != (d,) or J.shape != (d, d):
+            raise ValueError(
+                f"tangent_step must return x_next of shape ({d},) and J of shape ({d}, {d}); "
+                f"got {x_new.shape} and {J.shape}"
+            )
+        if not (np.all(np.isfinite(x_new)) and np.all(np.isfinite(J))):
+            reason = (f"overflow/divergence: non-finite state or Jacobian after interval {it}; "
+                      "no exponents can be computed")
+            break
+        x = x_new
+        Q, R = np.linalg.qr(J @ Q)
+        diag = np.abs(np.diagonal(R))
+        if not np.all(np.isfinite(diag)):
+            reason = f"overflow: non-finite tangent vectors after interval {it}"
+            break
+        if np.any(diag == 0.0):
+            reason = (f"underflow: tangent map is singular along the current frame after interval "
+                      f"{it} (|R_ii| = 0, exponent -inf)")
+            break
+        if it > transient:
+            logs[count] = np.log(diag)
+            count += 1
+
+    times = dt * np.arange(1, count + 1)
+    running = np.cumsum(logs[:count], axis=0) / times[:, None] if count else np.empty((0, k))
+    nan = float("nan")
+    if reason:
+        nk = np.full(k, nan)
+        return SpectrumResult(nk, nk.copy(), nk.copy(), nk.copy(), running, times, nan, nan, nan,
+                              k, d, n, dt, n_segments, transient, reason=reason)
+    exps = logs.sum(axis=0) / (n * dt)
+    order = np.argsort(-exps, kind="stable")
+    exps = exps[order]
+    seg = _segment_rates(logs, dt, n_segments)[:, order]
+    err = _stderr(seg)
+    seg_sum = seg.sum(axis=1)
+    total_sum = float(exps.sum())
+    return SpectrumResult(
+        exponents=exps,
+        exponents_bits=exps * BITS_PER_NAT,
+        stderr=err,
+        stderr_bits=err * BITS_PER_NAT,
+        running=running[:, order],
+        times=times,
+        sum=total_sum,
+        sum_bits=total_sum * BITS_PER_NAT,
+        sum_stderr=float(_stderr(seg_sum)),
+        k=k,
+        d=d,
+        n=n,
+        dt=dt,
+        n_segments=n_segments,
+        transient=transient,
+    )
+
+
+# --------------------------------------------------------------------------
+# 3. Wolf et al. (1985) from a scalar time series
+# --------------------------------------------------------------------------
+def _embed(s, dim, tau):
+    m = s.size - (dim - 1) * tau
+    idx = np.arange(m)[:, None] + tau * np.arange(dim)[None, :]
+    return s[idx]
+
+
+def wolf(
+    signal,
+    dt: float,
+    *,
+    dim: int,
+    tau: int,
+    evolve: int,
+    min_scale: Optional[float] = None,
+    max_scale: Optional[float] = None,
+    theiler: Optional[int] = None,
+    max_angle: float = 0.3,
+) -> WolfResult:
+    """Largest exponent from one scalar series, Wolf et al. (1985) fixed evolution time.
+
+    The series is delay-embedded, ``Y[i] = (s[i], s[i+tau], ..., s[i+(dim-1)*tau])``.
+    Starting from the first point, the nearest neighbour (outside the Theiler
+    window, at distance >= ``min_scale``) is found; both are evolved for
+    ``evolve`` samples and ``log2(L_final / L_initial)`` is accumulated.  The
+    neighbour is then replaced following Wolf's published FET1 program: among
+    the admissible points whose distance to the evolved fiducial point lies in
+    ``[min_scale, max_scale]`` (small length), take the one whose separation
+    line makes the smallest angle with the evolved separation line, and
+    accept it if that angle is <= ``max_angle`` (orientation constraint).
+    The evolved neighbour itself (angle 0) therefore stays as long as it is
+    within the scale limits.  If nothing is acceptable the length limit is
+    relaxed to 2, 3, 4, 5 x ``max_scale``, then the angle limit is doubled
+    and the search repeated (up to pi/2); if still nothing, the evolved
+    neighbour is kept.  (Taking instead the *shortest* point inside the
+    angle cone biases Lorenz estimates high by ~60 % at 0.3 rad; see
+    docs/lyapunov.md.)  Neighbour queries use ``scipy.spatial.cKDTree``
+    ball queries with vectorised filtering (no O(N^2) loop).
+
+    Parameters
+    ----------
+    signal : array_like, shape (N,)
+        Scalar, uniformly sampled, finite, non-constant time series.
+    dt : float
+        Sampling interval (seconds).
+    dim, tau : int
+        Embedding dimension (>= 1) and delay (>= 1, samples).
+    evolve : int
+        Fixed evolution time in samples (>= 1).
+    min_scale, max_scale : float, optional
+        Length limits for admissible neighbours, in signal units.  Defaults:
+        ``min_scale = 1e-3 * A`` and ``max_scale = 0.1 * A`` where
+        ``A = ptp(signal)`` is the attractor extent (Wolf et al. suggest
+        replacing before separations exceed ~10% of the attractor and keeping
+        them above the noise level).
+    theiler : int, optional
+        Exclude neighbours with ``|i - j| <= theiler`` samples (temporal
+        correlation).  Default ``max(dim*tau, evolve)``.
+    max_angle : float
+        Orientation limit in radians, in (0, pi/2] (default 0.3 rad ~ 17 deg,
+        Wolf's suggested value).
+
+    Returns
+    -------
+    WolfResult
+        ``lambda1_bits`` (bits/s) and ``lambda1`` (nats/s).
+    """
+    dt = _check_dt(dt)
+    dim = _check_int("dim", dim, 1)
+    tau = _check_int("tau", tau, 1)
+    evolve = _check_int("evolve", evolve, 1)
+    s = np.asarray(signal, dtype=float)
+    if s.ndim != 1:
+        raise ValueError(f"signal must be a 1-D scalar time series, got shape {s.shape}")
+    if not np.all(np.isfinite(s)):
+        raise ValueError("signal contains non-finite samples (NaN or inf)")
+    N = s.size
+    window = (dim - 1) * tau
+    if window >= N:
+        raise ValueError(
+            f"embedding window (dim-1)*tau = {window} samples is not shorter than the signal "
+            f"(len(signal) = {N}); reduce dim or tau or supply more data"
+        )
+    A = float(np.ptp(s)) if N else 0.0
+    if not A > 0 or A <= 1e-12 * max(1.0, float(np.max(np.abs(s)))):
+        raise ValueError("signal is constant (peak-to-peak extent 0): no attractor to measure")
+    if theiler is None:
+        theiler = max(dim * tau, evolve)
+    theiler = _check_int("theiler", theiler, 0)
+    M = N - window
+    min_needed = window + 10 * evolve + 2 * theiler + 2
+    if M < 10 * evolve + 2 * theiler + 2:
+        raise ValueError(
+            f"signal too short: len(signal) = {N}, need at least (dim-1)*tau + 10*evolve + "
+            f"2*theiler + 2 = {min_needed} samples for 10 evolution intervals"
+        )
+    if min_scale is None:
+        min_scale = 1e-3 * A
+    if max_scale is None:
+        max_scale = 0.1 * A
+    min_scale = float(min_scale)
+    max_scale = float(max_scale)
+    if not (np.isfinite(min_scale) and min_scale >= 0):
+        raise ValueError(f"min_scale must be finite and >= 0, got {min_scale}")
+    if not (np.isfinite(max_scale) and max_scale > min_scale):
+        raise ValueError(f"max_scale must be finite and > min_scale = {min_scale}, got {max_scale}")
+    max_angle = float(max_angle)
+    if not (0 < max_angle <= np.pi / 2):
+        raise ValueError(f"max_angle must lie in (0, pi/2] rad, got {max_angle}")
+
+    Y = _embed(s, dim, tau)
+    tree = cKDTree(Y)
+    last_ok = M - evolve  # admissible indices j satisfy j < last_ok (j+evolve exists)
+
+    def candidates(i, r):
+        idx = np.asarray(tree.query_ball_point(Y[i], r), dtype=np.intp)
+        if idx.size == 0:
+            return idx, np.empty((0, dim)), np.empty(0)
+        keep = (np.abs(idx - i) > theiler) & (idx < last_ok)
+        idx = idx[keep]
+        vec = Y[idx] - Y[i]
+        dist = np.sqrt(np.einsum("ij,ij->i", vec, vec))
+        keep = dist >= max(min_scale, 1e-300)
+        return idx[keep], vec[keep], dist[keep]
+
+    def nearest(i):
+        # initial neighbour: nearest admissible point, growing the search radius
+        r = max_scale
+        for _ in range(12):
+            idx, _vec, dist = candidates(i, r)
+            if idx.size:
+                return int(idx[np.argmin(dist)])
+            r *= 2
+        return -1
+
+    def replacement(i, sep):
+        # Wolf et al. (1985) FET1 rule: among admissible points within the
+        # length limits, take the one with the smallest angle between its
+        # separation line and the evolved separation line (|cos|: the sign of
+        # a separation is irrelevant); accept it if that angle <= max_angle.
+        # Otherwise relax: length limit x2, x3, x4, x5, then double the angle
+        # limit and repeat (up to pi/2); -1 if nothing is ever acceptable.
+        lsep = float(np.linalg.norm(sep))
+        ang = max_angle
+        cache = {}
+        while True:
+            for fac in (1.0, 2.0, 3.0, 4.0, 5.0):
+                if fac not in cache:
+                    idx, vec, dist = candidates(i, fac * max_scale)
+                    if idx.size:
+                        cosang = np.abs(vec @ sep) / (dist * lsep)
+                        best = int(np.argmax(cosang))
+                        cache[fac] = (int(idx[best]), float(cosang[best]))
+                    else:
+                        cache[fac] = (-1, -1.0)
+                jbest, cbest = cache[fac]
+                if jbest >= 0 and cbest >= math.cos(ang):
+                    return jbest
+            if ang >= np.pi / 2:
+                return -1
+            ang = min(2 * ang, np.pi / 2)
+
+    nan = float("nan")
+
+    def _fail(reason):
+        return WolfResult(nan, nan, nan, nan, np.empty(0), np.empty(0), 0, 0, 0, dim, tau, evolve,
+                          theiler, min_scale, max_scale, max_angle, A, dt, reason=reason)
+
+    i = 0
+    j = nearest(i)
+    if j < 0:
+        return _fail("no admissible initial neighbour (all points inside the Theiler window or "
+                     "closer than min_scale)")
+    logs = []
+    n_rep = n_kept = 0
+    while i + evolve < M and j + evolve < M:
+        di = float(np.linalg.norm(Y[j] - Y[i]))
+        i2, j2 = i + evolve, j + evolve
+        sep = Y[j2] - Y[i2]
+        df = float(np.linalg.norm(sep))
+        if df == 0.0 or di == 0.0:
+            return _fail(f"zero separation at fiducial sample {i}: identical embedded points "
+                         "(increase min_scale)")
+        logs.append(math.log2(df / di))
+        i = i2
+        if i + evolve >= M:
+            break
+        jn = replacement(i, sep)
+        if jn >= 0:
+            if jn != j2:
+                n_rep += 1
+            j = jn
+        elif j2 < last_ok:
+            j = j2
+            n_kept += 1
+        else:
+            jn = nearest(i)
+            if jn < 0:
+                break
+            j = jn
+            n_rep += 1
+
+    logs = np.asarray(logs)
+    ne = logs.size
+    if ne == 0:
+        return _fail("no evolution interval could be completed")
+    step_t = evolve * dt
+    times = step_t * np.arange(1, ne + 1)
+    running = np.cumsum(logs) / times
+    lam_bits = float(running[-1])
+    if ne >= 20:
+        err_bits = float(_stderr(_segment_rates(logs, step_t, 10)))
+    else:
+        err_bits = nan
+    return WolfResult(
+        lambda1_bits=lam_bits,
+        lambda1=lam_bits / BITS_PER_NAT,
+        stderr_bits=err_bits,
+        stderr=err_bits / BITS_PER_NAT,
+        running=running,
+        times=times,
+        n_evolutions=ne,
+        n_replacements=n_rep,
+        n_kept=n_kept,
+        dim=dim,
+        tau=tau,
+        evolve=evolve,
+        theiler=theiler,
+        min_scale=min_scale,
+        max_scale=max_scale,
+        max_angle=max_angle,
+        attractor_scale=A,
+        dt=dt,
+    )

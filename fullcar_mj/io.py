@@ -1,0 +1,100 @@
+"""Output files: metadata every file carries, and atomic writes (a crash never leaves half a file)."""
+
+from __future__ import annotations
+
+import datetime
+import json
+import os
+import platform
+import shlex
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+import mujoco
+import numpy as np
+import scipy
+
+from . import callback
+
+
+def _git_commit() -> str | None:
+    try:
+        here = Path(__file__).resolve().parent
+        out = subprocess.run(["git", "-C", str(here), "rev-parse", "HEAD"], capture_output=True,
+                             text=True, timeout=5)
+        dirty = subprocess.run(["git", "-C", str(here), "status", "--porcelain", "--untracked-files=no"],
+                               capture_output=True, text=True, timeout=5)
+        if out.returncode == 0:
+            return out.stdout.strip() + ("-dirty" if dirty.stdout.strip() else "")
+    except (OSError, subprocess.SubprocessError):
+        pass
+    return None
+
+
+def versions() -> dict:
+    from . import __version__
+    return {
+        "fullcar_mj": __version__, "git_commit": _git_commit(),
+        "mujoco": mujoco.__version__, "mujoco_headers_of_callback": callback.HEADER_VERSION,
+        "numpy": np.__version__, "scipy": scipy.__version__, "python": platform.python_version(),
+    }
+
+
+def metadata(**fields) -> dict:
+    """Metadata for an output file: the given fields plus command line, time and versions."""
+    return {
+        "command": shlex.join([Path(sys.executable).name, *sys.orig_argv[1:]]) if hasattr(sys, "orig_argv")
+        else shlex.join(sys.argv),
+        "created": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
+        "versions": versions(),
+        **fields,
+    }
+
+
+def _json_default(x):
+    if isinstance(x, np.ndarray):
+        return x.tolist()
+    if isinstance(x, np.generic):
+        return x.item()
+    raise TypeError(f"not JSON serializable: {type(x).__name__}")
+
+
+def to_json(meta: dict) -> str:
+    return json.dumps(meta, default=_json_default, sort_keys=False)
+
+
+def _atomic(path: Path, write) -> Path:
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as f:
+            write(f)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return path
+
+
+def save_npz(path, meta: dict, **arrays) -> Path:
+    """np.savez to path atomically, with meta stored as a JSON string under 'meta'."""
+    return _atomic(path, lambda f: np.savez(f, meta=np.array(to_json(meta)), **arrays))
+
+
+def save_json(path, obj: dict) -> Path:
+    return _atomic(path, lambda f: f.write((json.dumps(obj, default=_json_default, indent=2) + "\n").encode()))
+
+
+def save_figure(fig, path, meta: dict) -> Path:
+    """A PNG with the metadata JSON in its Description text chunk."""
+    return _atomic(path, lambda f: fig.savefig(f, format="png", dpi=130,
+                                               metadata={"Description": to_json(meta)}))
+
+
+def load_meta(npz) -> dict:
+    return json.loads(str(npz["meta"]))
