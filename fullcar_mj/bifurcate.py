@@ -19,11 +19,10 @@ import numpy as np
 from . import cli, io
 from .errors import ParameterError
 from .model import timestep_for
-from .params import COORDINATES, ROAD_RANGES, UNITS, Params, Road
+from .params import COORDINATES, PARAM_UNITS, ROAD_RANGES, UNITS, Params, Road
 from .simulation import strobe
 
 DEFAULT_OUT = Path("results/bifurcation")
-_UNITS = {"A": "m", "f": "Hz", "alpha": "deg", "beta": "deg"}
 
 
 def parse_values(args) -> np.ndarray:
@@ -69,27 +68,23 @@ def plot(values, q, param, meta, path):
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(4, 2, figsize=(11, 12), sharex=True)
+    fig, axes = plt.subplots(4, 2, figsize=(11, 12), sharex=True, layout="constrained")
     x = np.repeat(values, q.shape[1])
+    label = f"{param} [{PARAM_UNITS[param]}]"
+    size = 0.3 if x.size > 5000 else 2.0
     for j, ax in enumerate(axes.flat[:7]):
-        ax.plot(x, q[:, :, j].ravel(), ",", color="k", alpha=0.7)
+        ax.scatter(x, q[:, :, j].ravel(), s=size, c="k", linewidths=0, rasterized=True)
         ax.set_ylabel(f"{COORDINATES[j]} [{UNITS[COORDINATES[j]]}]")
         ax.set_title(f"({'abcdefg'[j]}) {COORDINATES[j]}", loc="left", fontsize=10)
-    axes.flat[7].axis("off")
+    axes.flat[7].set_visible(False)
+    axes[2, 1].xaxis.set_tick_params(labelbottom=True)
+    axes[2, 1].set_xlabel(label)
+    axes[3, 0].set_xlabel(label)
     road = meta["road"]
-    axes.flat[7].text(0.02, 0.5, "\n".join([
-        f"swept: {param} [{_UNITS.get(param, '')}]",
-        f"A = {road['A']:g} m, f = {road['f']:g} Hz",
-        f"alpha = {road['alpha']:g} deg, beta = {road['beta']:g} deg",
-        f"last {meta['keep']} of {meta['periods']} forcing cycles, zero initial state",
-        f"kinematics: {meta['kinematics']}, {meta['steps_per_period']} RK4 steps/period",
-    ]), fontsize=10, va="center")
-    for ax in axes[-1]:
-        ax.set_xlabel(f"{param} [{_UNITS.get(param, '')}]")
-    axes[-2, 1].xaxis.set_tick_params(labelbottom=True)
-    axes[-2, 1].set_xlabel(f"{param} [{_UNITS.get(param, '')}]")
-    fig.suptitle("Bifurcation diagram (stroboscopic points t = k/f)")
-    fig.tight_layout()
+    fixed = ", ".join(f"{k} = {road[k]:g} {PARAM_UNITS[k]}" for k in ("A", "f", "alpha", "beta") if k != param)
+    fig.suptitle(f"Bifurcation diagram: stroboscopic points t = k/f against {param}\n{fixed}; last "
+                 f"{meta['keep']} of {meta['periods']} forcing cycles from rest; {meta['kinematics']} kinematics, "
+                 f"{meta['steps_per_period']} RK4 steps/period", fontsize=10)
     io.save_figure(fig, path, meta)
     plt.close(fig)
 
@@ -131,12 +126,12 @@ def main(argv: list[str] | None = None) -> int:
     base_meta = dict(
         job="bifurcate", param=args.param, values=values, periods=periods, keep=keep,
         initial_state="zero", strobe="t_k = k/f", steps_per_period=spp, kinematics=args.kinematics,
-        threads=threads, params=params.asdict(), road=road.asdict(),
-        state_order=list(COORDINATES), units={**UNITS, args.param: _UNITS.get(args.param, "SI")},
+        threads=threads, model=str(Path(args.model).resolve()), params=params.asdict(), road=road.asdict(),
+        state_order=list(COORDINATES), units={**UNITS, args.param: PARAM_UNITS[args.param]},
     )
 
     def save(complete: bool, wall: float):
-        meta = io.metadata(**base_meta, complete=complete, finished=int(done.sum()), wall_s=round(wall, 3),
+        meta = io.metadata(command=io.command_line("fullcar_mj.bifurcate", argv), **base_meta, complete=complete, finished=int(done.sum()), wall_s=round(wall, 3),
                            diverged_values=values[diverged], divergence_reasons=[r for r in reasons if r])
         io.save_npz(out / "bifurcation.npz", meta, values=values, q=q, qdot=qdot, t=t, param=np.array(args.param),
                     done=done, diverged=diverged)
@@ -152,7 +147,7 @@ def main(argv: list[str] | None = None) -> int:
             hi = min(n, lo + block)
             ps, rs = zip(*runs[lo:hi])
             res = strobe(list(ps), list(rs), periods=periods, keep=keep, kinematics=args.kinematics,
-                         steps_per_period=steps_per_period, threads=threads,
+                         steps_per_period=steps_per_period, threads=threads, model_path=args.model,
                          progress=lambda k, m=hi - lo: bar.update(m))
             q[lo:hi], qdot[lo:hi], t[lo:hi], diverged[lo:hi] = res.q, res.qdot, res.t, res.diverged
             reasons.extend(r for r in res.reasons if r)

@@ -11,7 +11,7 @@ from tqdm import tqdm
 
 from .errors import DivergenceError, ParameterError
 from .model import DEFAULT_STEPS_PER_PERIOD, KINEMATICS
-from .params import PARAM_RANGES, ROAD_RANGES, Params, Road
+from .params import MODEL_PATH, PARAM_RANGES, ROAD_RANGES, Params, Road
 
 
 class ArgumentParser(argparse.ArgumentParser):
@@ -32,6 +32,8 @@ def add_model_arguments(p: argparse.ArgumentParser) -> None:
     g.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
                    help="override a vehicle parameter (repeatable): " + ", ".join(PARAM_RANGES))
     g.add_argument("--kinematics", default="paper", help="paper (SPEC small-angle formula) or rigid (MuJoCo sites)")
+    g.add_argument("--model", default=str(MODEL_PATH),
+                   help="MJCF file with the fullcar layout; its values are the defaults (default models/fullcar.xml)")
     n = p.add_argument_group("numerics")
     n.add_argument("--steps-per-period", type=str, default=None,
                    help=f"RK4 steps per forcing period (default {DEFAULT_STEPS_PER_PERIOD})")
@@ -59,8 +61,12 @@ def model_from_args(args) -> tuple[Params, Road]:
         if name not in PARAM_RANGES:
             raise ParameterError("--set", name, "a parameter name: one of " + ", ".join(PARAM_RANGES))
         changes[name] = value.strip()
-    params = Params(**changes)
-    road = Road(**{k: getattr(args, k) for k in ("A", "f", "alpha", "beta") if getattr(args, k) is not None})
+    from .model import base_model
+
+    base_model(args.model)  # a missing, broken or foreign model file fails here, naming --model
+    params = Params.from_model(args.model).replace(**changes)
+    road = Road.from_model(args.model).replace(
+        **{k: getattr(args, k) for k in ("A", "f", "alpha", "beta") if getattr(args, k) is not None})
     if args.kinematics not in KINEMATICS:
         raise ParameterError("--kinematics", args.kinematics, "one of " + ", ".join(KINEMATICS))
     return params, road

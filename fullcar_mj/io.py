@@ -42,11 +42,15 @@ def versions() -> dict:
     }
 
 
-def metadata(**fields) -> dict:
+def command_line(module: str, argv: list[str] | None = None) -> str:
+    """The command that ran `python -m module` with argv (default: this process's arguments)."""
+    return shlex.join(["python", "-m", module, *(sys.argv[1:] if argv is None else argv)])
+
+
+def metadata(command: str | None = None, **fields) -> dict:
     """Metadata for an output file: the given fields plus command line, time and versions."""
     return {
-        "command": shlex.join([Path(sys.executable).name, *sys.orig_argv[1:]]) if hasattr(sys, "orig_argv")
-        else shlex.join(sys.argv),
+        "command": command or shlex.join([Path(sys.executable).name, *sys.orig_argv[1:]]),
         "created": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
         "versions": versions(),
         **fields,

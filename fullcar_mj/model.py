@@ -40,8 +40,9 @@ _LAYOUT = dict(
 
 def check_layout(m: mujoco.MjModel) -> None:
     """Raise ValueError unless m has the layout the compiled callback reads (see the MJCF header)."""
+    counts = dict(numeric=m.nnumeric, site=m.nsite, body=m.nbody, joint=m.njnt)
     for kind, names in _LAYOUT.items():
-        have = tuple(getattr(m, kind)(i).name for i in range(len(names)))
+        have = tuple(getattr(m, kind)(i).name for i in range(min(len(names), counts[kind])))
         if have != names:
             raise ValueError(f"model layout: {kind}s must start with {names}, found {have}")
     types = tuple(int(t) for t in m.jnt_type)

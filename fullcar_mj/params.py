@@ -20,6 +20,13 @@ from .errors import ParameterError
 #: Public state order everywhere (arrays, files, logs): body heave, roll, pitch, wheel heaves.
 COORDINATES = ("z_s", "phi", "theta", "z_fl", "z_fr", "z_rl", "z_rr")
 CORNERS = ("fl", "fr", "rl", "rr")
+#: units of every field of Params and Road, and of the state coordinates
+PARAM_UNITS = {
+    "m_s": "kg", "I_phi": "kg m^2", "I_th": "kg m^2", "m_uf": "kg", "m_ur": "kg",
+    "k_sf": "N/m", "k_sr": "N/m", "n_sf": "1", "n_sr": "1", "c_up": "N s/m", "c_down": "N s/m",
+    "k_tf": "N/m", "k_tr": "N/m", "n_tf": "1", "n_tr": "1", "c_t": "N s/m", "a": "m", "b": "m", "s": "m",
+    "g": "m/s^2", "A": "m", "f": "Hz", "alpha": "deg", "beta": "deg", "psi0": "rad",
+}
 UNITS = {"z_s": "m", "phi": "rad", "theta": "rad", "z_fl": "m", "z_fr": "m", "z_rl": "m", "z_rr": "m"}
 
 MODEL_PATH = Path(__file__).resolve().parents[1] / "models" / "fullcar.xml"
@@ -187,6 +194,11 @@ class Road:
         """Road heights (..., 4) under fl, fr, rl, rr at times t."""
         psi = 2 * np.pi * self.f * np.asarray(t, float)[..., None] + self.psi0
         return self.A * np.sin(psi + self.phases())
+
+    @classmethod
+    def from_model(cls, path: str | Path) -> "Road":
+        """The road stored in another MJCF file of the same layout."""
+        return cls(**_road_defaults_from(str(Path(path).resolve())))
 
     def replace(self, **changes) -> "Road":
         unknown = sorted(set(changes) - set(ROAD_RANGES))

@@ -72,7 +72,8 @@ def _describe(params: Params, road: Road) -> dict:
 def simulate(params: Params | None = None, road: Road | None = None, *, duration: float | None = None,
              periods: int | None = None, q0=None, qdot0=None, t0: float = 0.0,
              kinematics: str = "paper", steps_per_period: int | None = None,
-             timestep: float | None = None, record_every: int = 1) -> Trajectory:
+             timestep: float | None = None, record_every: int = 1,
+             model_path=None) -> Trajectory:
     """Integrate the car with MuJoCo's RK4 from (q0, qdot0) at time t0 (default: rest at t0 = 0).
 
     Give the length as `periods` (forcing periods) or `duration` (seconds; rounded to whole
@@ -100,7 +101,7 @@ def simulate(params: Params | None = None, road: Road | None = None, *, duration
         raise ParameterError("record_every", record_every, "an integer >= 1")
     nstep = max(nstep - nstep % record_every, record_every)
 
-    m = base_model()
+    m = base_model(model_path)
     for name, value in model_fields(m, params, road, kinematics, dt).items():
         set_field(m, name, value)
     qpos0, qvel0 = _initial(q0, qdot0)
@@ -153,7 +154,7 @@ class StrobeResult:
 def strobe(params: Sequence[Params] | Params, roads: Sequence[Road] | Road, *, periods: int = 300,
            keep: int = 100, q0=None, qdot0=None, kinematics: str | Sequence[str] = "paper",
            steps_per_period: int | None = None, threads: int = 0,
-           progress: Callable[[int], None] | None = None) -> StrobeResult:
+           progress: Callable[[int], None] | None = None, model_path=None) -> StrobeResult:
     """Run n simulations in one mujoco.batch (on `threads` threads, 0 = all cores) for `periods`
     forcing periods each and keep the stroboscopic states of the last `keep` periods.
 
@@ -178,7 +179,7 @@ def strobe(params: Sequence[Params] | Params, roads: Sequence[Road] | Road, *, p
     dts = [timestep_for(p, r, spp) for p, r in zip(ps, rs)]
     spp_eff = int(round(rs[0].period / dts[0]))
 
-    m = base_model()
+    m = base_model(model_path)
     rows = [model_fields(m, p, r, k, dt) for p, r, k, dt in zip(ps, rs, ks, dts)]
     for name, value in rows[0].items():
         set_field(m, name, value)

@@ -1,0 +1,203 @@
+"""Poincare maps of the full car: stroboscopic points (x, dx/dt) of all 7 coordinates.
+
+    python -m fullcar_mj.poincare             # Fig. 6 of the paper
+
+Defaults reproduce Fig. 6: alpha = 58 deg, f = 3.2 Hz, A = 0.06 m, beta = 9 deg, rest initial
+state, 10 000 stroboscopic points t_k = k/f after a transient of 640 forcing periods (200 s: the
+paper starts its Lyapunov analysis of the same run at t = 200 s). One rollout in MuJoCo, recorded
+once per period (the strobe instants fall exactly on RK4 steps); no Python per step.
+
+--section NAME[=LEVEL] takes a hyperplane section instead (q_NAME = LEVEL, or dq_NAME/dt = LEVEL
+with --section-of v, crossings in --direction) from the fully recorded trajectory, interpolated
+by analysis.poincare.poincaresos.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import numpy as np
+
+from . import cli, io, recording
+from .errors import ParameterError
+from .model import timestep_for
+from .params import COORDINATES, UNITS
+from .simulation import simulate
+
+DEFAULT_OUT = Path("results/poincare")
+DEFAULT_POINTS = 10_000
+DEFAULT_TRANSIENT = 640  # forcing periods = 200 s at 3.2 Hz
+_CHUNK = 250  # forcing periods per rollout call (progress granularity; the result is identical)
+
+
+def build_parser() -> cli.ArgumentParser:
+    p = cli.ArgumentParser(prog="python -m fullcar_mj.poincare", description=__doc__.split("\n\n")[0])
+    s = p.add_argument_group("section")
+    s.add_argument("--points", default=str(DEFAULT_POINTS), help=f"section points (default {DEFAULT_POINTS})")
+    s.add_argument("--transient", default=str(DEFAULT_TRANSIENT),
+                   help=f"forcing periods discarded first (default {DEFAULT_TRANSIENT} = 200 s at 3.2 Hz)")
+    s.add_argument("--section", default=None, metavar="NAME[=LEVEL]",
+                   help="hyperplane section q_NAME = LEVEL (default level 0) instead of the stroboscopic map")
+    s.add_argument("--section-of", default="x", choices=("x", "v"), help="section on the position (x) or rate (v)")
+    s.add_argument("--direction", default="1", help="+1 (increasing), -1 (decreasing) or 0 (both); default +1")
+    cli.add_model_arguments(p)
+    p.add_argument("--out", default=str(DEFAULT_OUT), help=f"output folder (default {DEFAULT_OUT})")
+    recording.add_arguments(p)
+    return p
+
+
+def parse_section(args):
+    if args.section is None:
+        return None
+    name, sep, level = args.section.partition("=")
+    name = name.strip()
+    if name not in COORDINATES:
+        raise ParameterError("--section", args.section, "NAME[=LEVEL] with NAME one of " + ", ".join(COORDINATES))
+    try:
+        level = float(level) if sep else 0.0
+    except ValueError:
+        raise ParameterError("--section", args.section, "NAME=LEVEL with LEVEL a number") from None
+    if not np.isfinite(level):
+        raise ParameterError("--section", args.section, "a finite LEVEL")
+    if args.direction not in ("1", "+1", "-1", "0"):
+        raise ParameterError("--direction", args.direction, "+1, -1 or 0")
+    return COORDINATES.index(name), level, int(args.direction), args.section_of
+
+
+def _chunks(total: int):
+    done = 0
+    while done < total:
+        n = min(_CHUNK, total - done)
+        yield n
+        done += n
+
+
+def stroboscopic_points(params, road, *, points, transient, kinematics, steps_per_period, bar=None):
+    """(t, q, qdot) at t_k = k/f for k = transient+1 .. transient+points, from one continued rollout."""
+    t_out, q_out, v_out = [], [], []
+    q0 = qdot0 = None
+    t0 = 0.0
+    dt = timestep_for(params, road, steps_per_period)
+    spp = int(round(road.period / dt))
+    for n in _chunks(transient + points):
+        tr = simulate(params, road, periods=n, q0=q0, qdot0=qdot0, t0=t0, kinematics=kinematics,
+                      steps_per_period=steps_per_period, record_every=spp)
+        t_out.append(tr.t[1:]); q_out.append(tr.q[1:]); v_out.append(tr.qdot[1:])
+        q0, qdot0, t0 = tr.q[-1], tr.qdot[-1], tr.t[-1]
+        if bar is not None:
+            bar.update(n)
+    t, q, v = (np.concatenate(x)[transient:] for x in (t_out, q_out, v_out))
+    return t, q, v, spp
+
+
+def hyperplane_points(params, road, section, *, points, transient, kinematics, steps_per_period, bar=None):
+    """(t, q, qdot) at the first `points` crossings of the hyperplane after the transient."""
+    from analysis.poincare import poincaresos
+
+    coord, level, direction, of = section
+    dt = timestep_for(params, road, steps_per_period)
+    spp = int(round(road.period / dt))
+    tr = simulate(params, road, periods=transient, kinematics=kinematics, steps_per_period=steps_per_period,
+                  record_every=spp)
+    if bar is not None:
+        bar.update(transient)
+    q0, qdot0, t0 = tr.q[-1], tr.qdot[-1], tr.t[-1]
+    got_t, got_q, got_v = [], [], []
+    count, lo, hi = 0, np.inf, -np.inf
+    max_periods = max(10 * points, 1000)
+    used = 0
+    while count < points and used < max_periods:
+        n = min(_CHUNK, max_periods - used)
+        tr = simulate(params, road, periods=n, q0=q0, qdot0=qdot0, t0=t0, kinematics=kinematics,
+                      steps_per_period=steps_per_period)  # chunk starts at the previous end sample
+        used += n
+        if bar is not None:
+            bar.update(n)
+        y = (tr.q if of == "x" else tr.qdot)[:, coord]
+        lo, hi = min(lo, y.min()), max(hi, y.max())
+        if y.min() <= level <= y.max() and y.min() < y.max():
+            sec = poincaresos(tr.t, tr.q, tr.qdot, coord, level, direction, of=of)
+            got_t.append(sec.t); got_q.append(sec.x); got_v.append(sec.v)
+            count += len(sec)
+        q0, qdot0, t0 = tr.q[-1], tr.qdot[-1], tr.t[-1]
+        if count == 0:  # not crossed in a whole chunk after the transient: give up at once
+            what = COORDINATES[coord] if of == "x" else f"d{COORDINATES[coord]}/dt"
+            raise ParameterError("--section", f"{COORDINATES[coord]}={level:g}",
+                                 f"a level that {what} crosses in direction {direction:+d}",
+                                 f"its range over {used} periods after the transient is [{lo:.6g}, {hi:.6g}]")
+    t, q, v = (np.concatenate(x)[:points] for x in (got_t, got_q, got_v))
+    return t, q, v, spp
+
+
+def plot(q, qdot, meta, path, title):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(4, 2, figsize=(10, 13))
+    for j, ax in enumerate(axes.flat[:7]):
+        c = COORDINATES[j]
+        ax.plot(q[:, j], qdot[:, j], ",", color="k", alpha=0.8)
+        ax.set_xlabel(f"{c} [{UNITS[c]}]")
+        ax.set_ylabel(f"d{c}/dt [{UNITS[c]}/s]")
+        ax.set_title(f"({'abcdefg'[j]}) {c}", loc="left", fontsize=10)
+    axes.flat[7].axis("off")
+    road = meta["road"]
+    axes.flat[7].text(0.02, 0.5, "\n".join([
+        f"A = {road['A']:g} m, f = {road['f']:g} Hz",
+        f"alpha = {road['alpha']:g} deg, beta = {road['beta']:g} deg",
+        f"{meta['n_points']} points after {meta['transient_periods']} transient periods",
+        f"section: {meta['section']}",
+        f"kinematics: {meta['kinematics']}, {meta['steps_per_period']} RK4 steps/period",
+    ]), fontsize=10, va="center")
+    fig.suptitle(title)
+    fig.tight_layout()
+    io.save_figure(fig, path, meta)
+    plt.close(fig)
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    params, road = cli.model_from_args(args)
+    steps_per_period, _ = cli.numerics_from_args(args)
+    points = cli.parse_int("--points", args.points, 1)
+    transient = cli.parse_int("--transient", args.transient, 0)
+    section = parse_section(args)
+    out = Path(args.out)
+
+    t0 = time.perf_counter()
+    total = transient + (points if section is None else max(10 * points, 1000))
+    bar = cli.progress(total, "poincare", "periods")
+    try:
+        kw = dict(points=points, transient=transient, kinematics=args.kinematics,
+                  steps_per_period=steps_per_period, bar=bar)
+        if section is None:
+            t, q, qdot, spp = stroboscopic_points(params, road, **kw)
+            desc = "stroboscopic t_k = k/f"
+        else:
+            t, q, qdot, spp = hyperplane_points(params, road, section, **kw)
+            coord, level, direction, of = section
+            desc = f"{'' if of == 'x' else 'd/dt '}{COORDINATES[coord]} = {level:g}, direction {direction:+d}"
+    finally:
+        bar.close()
+    wall = time.perf_counter() - t0
+    meta = io.metadata(job="poincare", section=desc, n_points=int(len(t)), points=points,
+                       transient_periods=transient, initial_state="zero", steps_per_period=spp,
+                       kinematics=args.kinematics, params=params.asdict(), road=road.asdict(),
+                       state_order=list(COORDINATES), units=UNITS, wall_s=round(wall, 3))
+    io.save_npz(out / "poincare.npz", meta, t=t, q=q, qdot=qdot)
+    plot(q, qdot, meta, out / "poincare.png",
+         f"Poincare map ({desc}), alpha = {road.alpha:g} deg, f = {road.f:g} Hz")
+    if recording.wanted(args):
+        with recording.open_recording(args.rrd, args.spawn, meta=meta,
+                                      blueprint=recording.poincare_blueprint()) as rec:
+            recording.log_poincare(rec, q, qdot)
+    print(f"wrote {out / 'poincare.npz'} and {out / 'poincare.png'}"
+          + (f" and {args.rrd}" if args.rrd else "") + f" ({len(t)} points, {wall:.1f} s)")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(cli.run(main))

@@ -1,0 +1,325 @@
+"""Rerun recordings (.rrd) of the full car: 3-D scene, time series, Poincare maps, bifurcations.
+
+Every CLI that takes ``--rrd FILE`` / ``--spawn`` (see :func:`add_arguments`) writes through
+:func:`open_recording`. Everything is logged column-wise (``send_columns``), never one ``log`` call
+per sample. Entity paths (documented in docs/recording.md):
+
+    /state/t                       exact sim time t [s] (Scalars, float64)
+    /state/q/<coord>               z_s, phi, theta, z_fl, z_fr, z_rl, z_rr (float64, exact)
+    /state/qdot/<coord>            their rates (float64, exact)
+    /state/road/<corner>           road heights under fl, fr, rl, rr (float64, exact)
+    /world/body                    Transform3D of the sprung body (heave + R = Ry(theta) Rx(phi))
+    /world/body/box, /corners      the body geom of the MJCF (static, body frame), corner points
+    /world/wheel_<k>               Transform3D of each wheel hub; ./tire is the cylinder
+    /world/road_<k>                road patch under each wheel, moving with r_k(t)
+    /world/springs                 corner -> hub line strips (one per corner)
+    /poincare/<coord>/points       (x, dx/dt) stroboscopic points (Points2D)
+    /bifurcation/<coord>/points    (swept value, x) points (Points2D)
+    /meta                          markdown text document: parameters, road, versions, command
+
+Timelines: ``time`` (duration, seconds of simulated time) and ``sample`` (sequence: the index of
+the recorded sample; it aligns the exact-state columns on reading). The recording property
+``fullcar_mj`` (entity ``/__properties/fullcar_mj``) carries the marker :data:`MARKER` and the
+metadata JSON; :mod:`analysis.recording` reads it back without MuJoCo.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import os
+import tempfile
+from pathlib import Path
+
+import numpy as np
+import rerun as rr
+import rerun.blueprint as rrb
+
+from .params import COORDINATES, CORNERS, UNITS
+
+#: identifies a recording made by this project (stored in the ``fullcar_mj`` recording property)
+MARKER = "fullcar-mj/recording/v1"
+APPLICATION_ID = "fullcar_mj"
+PROPERTY = "fullcar_mj"
+
+STATE = "/state"
+WORLD = "/world"
+POINCARE = "/poincare"
+BIFURCATION = "/bifurcation"
+META = "/meta"
+
+_COLORS = {"fl": (230, 80, 60), "fr": (60, 120, 230), "rl": (240, 170, 40), "rr": (60, 170, 90)}
+
+
+# ----------------------------------------------------------------------------- CLI glue
+
+
+def add_arguments(parser) -> None:
+    """Add ``--rrd FILE`` and ``--spawn`` to an argparse parser (group 'rerun recording')."""
+    g = parser.add_argument_group("rerun recording")
+    g.add_argument("--rrd", default=None, metavar="FILE", help="also write a rerun recording (.rrd) to FILE")
+    g.add_argument("--spawn", action="store_true", help="also open the rerun viewer and stream to it")
+
+
+def wanted(args) -> bool:
+    return bool(getattr(args, "rrd", None)) or bool(getattr(args, "spawn", False))
+
+
+# ----------------------------------------------------------------------------- opening a stream
+
+
+@contextlib.contextmanager
+def open_recording(path=None, spawn: bool = False, *, meta: dict | None = None, name: str | None = None,
+                   blueprint=None):
+    """A RecordingStream that writes `path` (if given) and/or streams to a spawned viewer.
+
+    The file is written to a temporary name in the same folder and renamed onto `path` only after
+    the stream was flushed and disconnected without an error, so an interrupted run never leaves a
+    truncated .rrd under the final name. `meta` (JSON-able dict) is stored as the recording property
+    ``fullcar_mj`` with the project marker, and as a markdown document at /meta. `blueprint`
+    defaults to :func:`trajectory_blueprint`. spawn=True starts the viewer (`rerun` executable).
+    """
+    if path is None and not spawn:
+        raise ValueError("open_recording: give a path, spawn=True, or both")
+    blueprint = trajectory_blueprint() if blueprint is None else blueprint
+    rec = rr.RecordingStream(APPLICATION_ID)
+    tmp = None
+    if path is not None:
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp.rrd")
+        os.close(fd)
+        tmp = Path(tmp)
+    try:
+        if spawn:  # never in tests: needs the viewer
+            rr.spawn(connect=False)
+            sinks = [rr.GrpcSink()] + ([rr.FileSink(str(tmp))] if tmp else [])
+            rec.set_sinks(*sinks, default_blueprint=blueprint)
+        else:
+            rec.save(str(tmp), default_blueprint=blueprint)
+        write_metadata(rec, meta or {}, name=name)
+        yield rec
+        rec.flush()
+        rec.disconnect()
+        if tmp is not None:
+            os.replace(tmp, path)
+            tmp = None
+    finally:
+        if tmp is not None:
+            with contextlib.suppress(Exception):
+                rec.disconnect()
+            tmp.unlink(missing_ok=True)
+
+
+def write_metadata(rec: rr.RecordingStream, meta: dict, *, name: str | None = None) -> None:
+    """Marker + metadata JSON as the recording property 'fullcar_mj', and a text document at /meta."""
+    from .io import to_json
+
+    text = to_json(meta)
+    rec.send_property(PROPERTY, rr.AnyValues(marker=MARKER, meta=text))
+    if name or meta.get("job"):
+        rec.send_recording_name(name or f"fullcar_mj {meta.get('job')}")
+    lines = ["# fullcar-mj recording", "", f"marker: `{MARKER}`", ""]
+    for key in ("job", "command", "created", "kinematics", "road", "params", "versions"):
+        if key in meta:
+            lines.append(f"- **{key}**: `{json.dumps(meta[key], default=str)}`")
+    lines += ["", "Exact state: /state/t, /state/q/<coord>, /state/qdot/<coord>, /state/road/<corner> "
+              "(float64 scalars on the timelines `time` and `sample`)."]
+    rec.log(META, rr.TextDocument("\n".join(lines), media_type=rr.MediaType.MARKDOWN), static=True)
+
+
+# ----------------------------------------------------------------------------- geometry
+
+
+def body_quaternion_xyzw(phi, theta) -> np.ndarray:
+    """Rotation of the chassis as rerun quaternions (x, y, z, w), shape (N, 4).
+
+    MuJoCo composes the chassis joints pitch (hinge y) then roll (hinge x about the pitched frame),
+    R = Ry(theta) Rx(phi), i.e. q = q_y(theta) * q_x(phi) = (w, x, y, z) =
+    (cos t cos p, cos t sin p, sin t cos p, -sin t sin p) with t = theta/2, p = phi/2.
+    """
+    p, t = np.asarray(phi, float) / 2, np.asarray(theta, float) / 2
+    cp, sp, ct, st = np.cos(p), np.sin(p), np.cos(t), np.sin(t)
+    return np.stack([ct * sp, st * cp, -st * sp, ct * cp], axis=-1)
+
+
+def rotation_matrices(phi, theta) -> np.ndarray:
+    """R = Ry(theta) Rx(phi), shape (N, 3, 3)."""
+    phi, theta = np.asarray(phi, float), np.asarray(theta, float)
+    cp, sp, ct, st = np.cos(phi), np.sin(phi), np.cos(theta), np.sin(theta)
+    z, o = np.zeros_like(phi), np.ones_like(phi)
+    Ry = np.stack([np.stack([ct, z, st], -1), np.stack([z, o, z], -1), np.stack([-st, z, ct], -1)], -2)
+    Rx = np.stack([np.stack([o, z, z], -1), np.stack([z, cp, -sp], -1), np.stack([z, sp, cp], -1)], -2)
+    return Ry @ Rx
+
+
+def scene_geometry(params) -> dict:
+    """Geometry of the drawing from the MJCF (body box, wheel cylinder, rest heights) and params."""
+    from .model import base_model
+
+    m = base_model()
+    box = m.geom("body")
+    wheel = m.geom("wheel_fl")
+    corners = {"fl": (params.a, params.s / 2), "fr": (params.a, -params.s / 2),
+               "rl": (-params.b, params.s / 2), "rr": (-params.b, -params.s / 2)}
+    return dict(
+        body_height=float(m.body("chassis").pos[2]),
+        box_center=np.array(box.pos, float), box_half=np.array(box.size, float),
+        wheel_radius=float(wheel.size[0]), wheel_half_width=float(wheel.size[1]),
+        hub_height=float(m.body("wheel_fl").pos[2]),
+        corners=np.array([(*corners[k], 0.0) for k in CORNERS]),  # body frame
+    )
+
+
+# ----------------------------------------------------------------------------- trajectory
+
+
+def _time_columns(t: np.ndarray, first_sample: int = 0) -> list:
+    return [rr.TimeColumn("time", duration=np.asarray(t, float)),
+            rr.TimeColumn("sample", sequence=np.arange(first_sample, first_sample + len(t)))]
+
+
+def _scalar_column(rec, path, idx, values) -> None:
+    rec.send_columns(path, indexes=idx, columns=rr.Scalars.columns(scalars=np.asarray(values, np.float64)))
+
+
+def log_state(rec: rr.RecordingStream, t, q, qdot, road, *, first_sample: int = 0) -> None:
+    """The exact state as float64 scalar columns under /state (see the module docstring)."""
+    t, q, qdot, road = (np.asarray(x, np.float64) for x in (t, q, qdot, road))
+    idx = _time_columns(t, first_sample)
+    _scalar_column(rec, f"{STATE}/t", idx, t)
+    for j, c in enumerate(COORDINATES):
+        _scalar_column(rec, f"{STATE}/q/{c}", idx, q[:, j])
+        _scalar_column(rec, f"{STATE}/qdot/{c}", idx, qdot[:, j])
+    for k, c in enumerate(CORNERS):
+        _scalar_column(rec, f"{STATE}/road/{c}", idx, road[:, k])
+    for j, c in enumerate(COORDINATES):
+        rec.log(f"{STATE}/q/{c}", rr.SeriesLines(names=f"{c} [{UNITS[c]}]"), static=True)
+        rec.log(f"{STATE}/qdot/{c}", rr.SeriesLines(names=f"d{c}/dt [{UNITS[c]}/s]"), static=True)
+    for c in CORNERS:
+        rec.log(f"{STATE}/road/{c}", rr.SeriesLines(names=f"r_{c} [m]", colors=_COLORS[c]), static=True)
+
+
+def log_trajectory(rec: rr.RecordingStream, traj, *, first_sample: int = 0) -> None:
+    """Log a fullcar_mj Trajectory: the exact state (/state) and the moving 3-D scene (/world).
+
+    The body pose uses the trajectory's q with MuJoCo's rotation R = Ry(theta) Rx(phi) (rigid-body
+    drawing, whichever kinematics drove the simulation); wheels move on their vertical slides; the
+    road patches move with r_k(t); springs join each body corner to its hub.
+    """
+    t, q = np.asarray(traj.t, float), np.asarray(traj.q, float)
+    log_state(rec, t, q, traj.qdot, traj.road, first_sample=first_sample)
+    g = scene_geometry(traj.params)
+    n = len(t)
+    idx = _time_columns(t, first_sample)
+
+    # static drawing, in the frames of the moving entities
+    rec.log(f"{WORLD}", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
+    rec.log(f"{WORLD}/body/box", rr.Boxes3D(centers=[g["box_center"]], half_sizes=[g["box_half"]],
+                                            colors=[(190, 40, 30, 200)], fill_mode="solid"), static=True)
+    rec.log(f"{WORLD}/body/corners", rr.Points3D(g["corners"], radii=0.05, colors=[(255, 204, 0)],
+                                                 labels=list(CORNERS)), static=True)
+    for k, c in enumerate(CORNERS):
+        rec.log(f"{WORLD}/wheel_{c}/tire", rr.Transform3D(rotation_axis_angle=rr.RotationAxisAngle(
+            axis=(1, 0, 0), degrees=90.0)), static=True)
+        rec.log(f"{WORLD}/wheel_{c}/tire", rr.Cylinders3D(lengths=[2 * g["wheel_half_width"]],
+                                                          radii=[g["wheel_radius"]], colors=[(30, 30, 30)]),
+                static=True)
+        rec.log(f"{WORLD}/road_{c}", rr.Boxes3D(centers=[(0, 0, -0.03)], half_sizes=[(0.45, 0.3, 0.03)],
+                                                colors=[_COLORS[c]]), static=True)
+
+    # moving parts
+    body_t = np.zeros((n, 3))
+    body_t[:, 2] = g["body_height"] + q[:, 0]
+    rec.send_columns(f"{WORLD}/body", indexes=idx, columns=rr.Transform3D.columns(
+        translation=body_t, quaternion=body_quaternion_xyzw(q[:, 1], q[:, 2])))
+    hubs = np.empty((n, 4, 3))
+    for k, c in enumerate(CORNERS):
+        hubs[:, k, :2] = g["corners"][k, :2]
+        hubs[:, k, 2] = g["hub_height"] + q[:, 3 + k]
+        rec.send_columns(f"{WORLD}/wheel_{c}", indexes=idx,
+                         columns=rr.Transform3D.columns(translation=hubs[:, k]))
+        patch = np.zeros((n, 3))
+        patch[:, :2] = g["corners"][k, :2]
+        patch[:, 2] = np.asarray(traj.road, float)[:, k]  # tire bottom at rest is at z = 0
+        rec.send_columns(f"{WORLD}/road_{c}", indexes=idx, columns=rr.Transform3D.columns(translation=patch))
+    R = rotation_matrices(q[:, 1], q[:, 2])
+    corners_w = np.einsum("nij,kj->nki", R, g["corners"]) + body_t[:, None, :]
+    strips = np.stack([corners_w, hubs], axis=2).reshape(n * 4, 2, 3)
+    rec.send_columns(f"{WORLD}/springs", indexes=idx,
+                     columns=rr.LineStrips3D.columns(strips=strips).partition([4] * n))
+    rec.log(f"{WORLD}/springs", rr.LineStrips3D.from_fields(radii=[0.02], colors=[(120, 120, 120)]),
+            static=True)
+
+
+# ----------------------------------------------------------------------------- point clouds
+
+
+def _log_cloud(rec, root: str, name: str, xy: np.ndarray, color) -> None:
+    """(x, y) points at root/name/points, under a static scale that flips y upward (rerun's 2-D
+    view draws y downward) and brings the cloud to a unit box; the logged positions stay the data."""
+    xy = np.asarray(xy, float).reshape(-1, 2)
+    xy = xy[np.all(np.isfinite(xy), axis=1)]
+    span = np.ptp(xy, axis=0) if len(xy) else np.ones(2)
+    span = np.where(span > 0, span, 1.0)
+    # the transform sits on the points entity itself: a view's origin ignores its own transform
+    rec.log(f"{root}/{name}/points", rr.Transform3D(scale=(1.0 / span[0], -1.0 / span[1], 1.0)), static=True)
+    rec.log(f"{root}/{name}/points", rr.Points2D(xy, radii=rr.Radius.ui_points(1.0), colors=[color]),
+            static=True)
+
+
+def log_poincare(rec: rr.RecordingStream, section_q, section_qdot, *, root: str = POINCARE) -> None:
+    """Poincare points (x_j, dx_j/dt) of every coordinate j as one 2-D point cloud each, at
+    ``/poincare/<coord>/points`` (static; section_q, section_qdot have shape (N, 7))."""
+    sq, sv = np.asarray(section_q, float), np.asarray(section_qdot, float)
+    if sq.ndim != 2 or sq.shape[1] != len(COORDINATES) or sv.shape != sq.shape:
+        raise ValueError(f"log_poincare: section_q and section_qdot must both be (N, 7), got {sq.shape}, {sv.shape}")
+    for j, c in enumerate(COORDINATES):
+        _log_cloud(rec, root, c, np.stack([sq[:, j], sv[:, j]], axis=1), (20, 20, 20))
+
+
+def log_bifurcation(rec: rr.RecordingStream, values, q, param: str, *, root: str = BIFURCATION) -> None:
+    """Bifurcation diagram: for every coordinate j the points (value_i, q[i, m, j]) as one 2-D point
+    cloud at ``/bifurcation/<coord>/points``; values (n,), q (n, keep, 7) as written by
+    fullcar_mj.bifurcate. Also sends the bifurcation blueprint (a grid of the 7 diagrams)."""
+    values, q = np.asarray(values, float), np.asarray(q, float)
+    if q.ndim != 3 or q.shape[0] != values.shape[0] or q.shape[2] != len(COORDINATES):
+        raise ValueError(f"log_bifurcation: q must be (len(values), keep, 7), got {q.shape} for {values.shape[0]} values")
+    x = np.repeat(values, q.shape[1])
+    for j, c in enumerate(COORDINATES):
+        _log_cloud(rec, root, c, np.stack([x, q[:, :, j].ravel()], axis=1), (20, 20, 20))
+    rec.log(f"{root}", rr.TextDocument(f"swept parameter: {param}; points: (value, stroboscopic q)"), static=True)
+    rec.send_blueprint(bifurcation_blueprint(param))
+
+
+# ----------------------------------------------------------------------------- blueprints
+
+
+def _poincare_grid(root: str = POINCARE, what: str = "Poincare") -> rrb.Grid:
+    return rrb.Grid(*[rrb.Spatial2DView(origin=f"{root}/{c}", name=f"{what} {c}") for c in COORDINATES],
+                    grid_columns=2, name=what)
+
+
+def trajectory_blueprint() -> rrb.Blueprint:
+    """3-D car | time series (z_s, angles, wheels, road) | Poincare maps, side by side."""
+    q = f"{STATE}/q"
+    series = rrb.Vertical(
+        rrb.TimeSeriesView(origin=f"{q}/z_s", name="z_s [m]"),
+        rrb.TimeSeriesView(origin=q, contents=[f"{q}/phi", f"{q}/theta"], name="phi, theta [rad]"),
+        rrb.TimeSeriesView(origin=q, contents=[f"{q}/z_{c}" for c in CORNERS], name="wheels [m]"),
+        rrb.TimeSeriesView(origin=f"{STATE}/road", name="road r_k(t) [m]"),
+        name="time series",
+    )
+    return rrb.Blueprint(
+        rrb.Horizontal(rrb.Spatial3DView(origin=WORLD, name="car"), series, _poincare_grid(),
+                       column_shares=[3, 2, 2]),
+        collapse_panels=True,
+    )
+
+
+def bifurcation_blueprint(param: str = "alpha") -> rrb.Blueprint:
+    return rrb.Blueprint(_poincare_grid(BIFURCATION, f"bifurcation in {param}"), collapse_panels=True)
+
+
+def poincare_blueprint() -> rrb.Blueprint:
+    return rrb.Blueprint(_poincare_grid(), collapse_panels=True)
