@@ -13,6 +13,7 @@ with a one-line message that names the file.
 from __future__ import annotations
 
 import json
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -48,7 +49,9 @@ def read_chunks(path) -> list:
     try:
         from rerun.chunk import RrdReader
 
-        chunks = list(RrdReader(str(path)).stream().to_chunks())
+        with warnings.catch_warnings():  # a file without footer (truncated, or old) is still scanned
+            warnings.filterwarnings("ignore", message=".*no footer.*")
+            chunks = list(RrdReader(str(path)).stream().to_chunks())
     except Exception as e:  # rerun raises various errors for garbage; reduce them to one line
         first = (str(e).strip().splitlines() or [type(e).__name__])[0]
         raise ValueError(f"{path}: not a readable rerun recording ({first[:200]})") from None

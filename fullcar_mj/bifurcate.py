@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import cli, io
+from . import cli, io, recording
 from .errors import ParameterError
 from .model import timestep_for
 from .params import COORDINATES, PARAM_UNITS, ROAD_RANGES, UNITS, Params, Road
@@ -62,7 +62,10 @@ def runs_for(param: str, values: np.ndarray, params: Params, road: Road):
     return runs
 
 
-def plot(values, q, param, meta, path):
+_LABEL_COLORS = {"periodic": "tab:blue", "quasi-periodic": "tab:orange", "chaotic": "tab:red", "divergent": "k"}
+
+
+def plot(values, q, param, meta, path, labels=None):
     import matplotlib
 
     matplotlib.use("Agg")
@@ -73,10 +76,21 @@ def plot(values, q, param, meta, path):
     label = f"{param} [{PARAM_UNITS[param]}]"
     size = 0.3 if x.size > 5000 else 2.0
     for j, ax in enumerate(axes.flat[:7]):
-        ax.scatter(x, q[:, :, j].ravel(), s=size, c="k", linewidths=0, rasterized=True)
+        if labels is None:
+            ax.scatter(x, q[:, :, j].ravel(), s=size, c="k", linewidths=0, rasterized=True)
+        else:  # --lyapunov: points coloured by the classification of their value
+            for lab, col in _LABEL_COLORS.items():
+                sel = labels == lab
+                if sel.any():
+                    ax.scatter(np.repeat(values[sel], q.shape[1]), q[sel, :, j].ravel(), s=size, c=col,
+                               linewidths=0, rasterized=True, label=f"{lab} ({int(sel.sum())})")
         ax.set_ylabel(f"{COORDINATES[j]} [{UNITS[COORDINATES[j]]}]")
         ax.set_title(f"({'abcdefg'[j]}) {COORDINATES[j]}", loc="left", fontsize=10)
-    axes.flat[7].set_visible(False)
+    axes.flat[7].set_visible(labels is not None)
+    if labels is not None:
+        axes.flat[7].axis("off")
+        axes.flat[7].legend(*axes.flat[0].get_legend_handles_labels(), loc="center", markerscale=6,
+                            fontsize=9, title="classification (lambda1 + strobe)")
     axes[2, 1].xaxis.set_tick_params(labelbottom=True)
     axes[2, 1].set_xlabel(label)
     axes[3, 0].set_xlabel(label)
@@ -100,6 +114,13 @@ def build_parser() -> cli.ArgumentParser:
     s.add_argument("--periods", default="300", help="forcing cycles per run (default 300)")
     s.add_argument("--keep", default="100", help="stroboscopic points kept per run (default 100)")
     cli.add_model_arguments(p)
+    recording.add_arguments(p)
+    s.add_argument("--lyapunov", action="store_true",
+                   help="also lambda1 and a label per value (periodic/quasi-periodic/chaotic): lambda1 "
+                        "continues each run from its end state, 20 periods of alignment then "
+                        "--lyapunov-periods accumulated (fullcar_mj.lyap.classify_sweep)")
+    s.add_argument("--lyapunov-periods", default="400", help="accumulated periods of lambda1 per value "
+                   "(default 400 = 125 s at 3.2 Hz; docs/lyapunov.md)")
     p.add_argument("--out", default=str(DEFAULT_OUT), help=f"output folder (default {DEFAULT_OUT})")
     return p
 
@@ -130,15 +151,22 @@ def main(argv: list[str] | None = None) -> int:
         state_order=list(COORDINATES), units={**UNITS, args.param: PARAM_UNITS[args.param]},
     )
 
+    lyap_periods = cli.parse_int("--lyapunov-periods", args.lyapunov_periods, 20) if args.lyapunov else None
+    if args.lyapunov:
+        base_meta["lyapunov"] = dict(method="Benettin two-trajectory through the MuJoCo period map from each "
+                                     "run's end state; classify() on the kept strobe points (q, qdot)",
+                                     align_periods=20, periods=lyap_periods, units="lambda1: 1/s")
+    extra = {}  # --lyapunov: lambda1, lambda1_err, label, period
+
     def save(complete: bool, wall: float):
         meta = io.metadata(command=io.command_line("fullcar_mj.bifurcate", argv), **base_meta, complete=complete, finished=int(done.sum()), wall_s=round(wall, 3),
                            diverged_values=values[diverged], divergence_reasons=[r for r in reasons if r])
         io.save_npz(out / "bifurcation.npz", meta, values=values, q=q, qdot=qdot, t=t, param=np.array(args.param),
-                    done=done, diverged=diverged)
+                    done=done, diverged=diverged, **extra)
         return meta
 
     # blocks of runs keep the batch busy on all threads while letting an interrupt keep finished blocks
-    block = max(16, math.ceil(n / 8))
+    block = max(16, math.ceil(n / 4))
     reasons: list[str] = []
     t0 = time.perf_counter()
     bar = cli.progress(n * periods, f"bifurcate {args.param}", "run-periods")
@@ -156,8 +184,23 @@ def main(argv: list[str] | None = None) -> int:
                 save(complete=False, wall=time.perf_counter() - t0)
     finally:
         bar.close()
+    if args.lyapunov:
+        from .lyap import classify_sweep
+
+        save(complete=False, wall=time.perf_counter() - t0)
+        bar = cli.progress(20 + lyap_periods, "lambda1 per value", "period")
+        try:
+            extra.update(classify_sweep(runs, q, qdot, periods=periods, lyapunov_periods=lyap_periods,
+                                        kinematics=args.kinematics, steps_per_period=steps_per_period,
+                                        threads=threads, progress=lambda k: bar.update(1), model_path=args.model))
+        finally:
+            bar.close()
     meta = save(complete=True, wall=time.perf_counter() - t0)
-    plot(values, q, args.param, meta, out / "bifurcation.png")
+    plot(values, q, args.param, meta, out / "bifurcation.png", labels=extra.get("label"))
+    if recording.wanted(args):
+        with recording.open_recording(args.rrd, args.spawn, meta=meta,
+                                      blueprint=recording.bifurcation_blueprint(args.param)) as rec:
+            recording.log_bifurcation(rec, values, q, args.param)
     for r in reasons:
         print(f"warning: {r}")
     print(f"wrote {out / 'bifurcation.npz'} and {out / 'bifurcation.png'} "

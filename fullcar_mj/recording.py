@@ -102,6 +102,9 @@ def open_recording(path=None, spawn: bool = False, *, meta: dict | None = None, 
         rec.flush()
         rec.disconnect()
         if tmp is not None:
+            umask = os.umask(0)
+            os.umask(umask)
+            os.chmod(tmp, 0o666 & ~umask)  # mkstemp made it private
             os.replace(tmp, path)
             tmp = None
     finally:

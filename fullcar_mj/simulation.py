@@ -207,7 +207,7 @@ def strobe(params: Sequence[Params] | Params, roads: Sequence[Road] | Road, *, p
             if active.size == 0:
                 break
             before = b.warning.copy()
-            b.step(ids=active, nstep=spp_eff)
+            b.step(ids=None if active.size == n else active, nstep=spp_eff)
             bad = _bad(b.warning, before)[active]
             bad |= ~(np.all(np.isfinite(qpos[active]), axis=1) & np.all(np.isfinite(qvel[active]), axis=1))
             for i in active[bad]:

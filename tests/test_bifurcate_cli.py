@@ -88,3 +88,21 @@ def test_the_real_command_fails_without_traceback(tmp_path):
                               capture_output=True, text=True, env=env, timeout=120)
         assert proc.returncode == 2
         assert proc.stderr.count("\n") == 1 and "Traceback" not in proc.stderr, proc.stderr
+
+
+def test_rrd_output_holds_the_diagram_and_passes_rerun_verify(tmp_path):
+    from pathlib import Path
+
+    from analysis.recording import load_points, read_meta
+
+    rrd = tmp_path / "bif.rrd"
+    out = tmp_path / "bif"
+    assert run_cli(["--values", "0,180", "--periods", "4", "--keep", "2", "--out", str(out), "--rrd", str(rrd)]) == 0
+    data = np.load(out / "bifurcation.npz")
+    points = load_points(rrd, "/bifurcation")
+    assert sorted(points) == sorted(fc.COORDINATES)
+    np.testing.assert_allclose(np.sort(points["z_s"][:, 1]), np.sort(data["q"][:, :, 0].ravel()), rtol=1e-6)
+    assert read_meta(rrd)["param"] == "alpha"
+    rerun = Path(sys.executable).parent / "rerun"
+    proc = subprocess.run([str(rerun), "rrd", "verify", str(rrd)], capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 0, proc.stderr[-2000:]

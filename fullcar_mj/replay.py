@@ -1,0 +1,89 @@
+"""Watch the car in the rerun viewer: simulate a chaotic run, or open an existing recording.
+
+    python -m fullcar_mj.replay                     # alpha = 58 deg, 60 s, streamed to a new viewer
+    python -m fullcar_mj.replay --rrd run.rrd       # the same, written to run.rrd (no viewer)
+    python -m fullcar_mj.replay run.rrd             # open an existing recording in the viewer
+
+The recording holds the 3-D scene, the time series of the 7 coordinates and 4 road inputs, the
+stroboscopic points of the run, its metadata and the exact state (docs/recording.md).
+"""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+from . import cli, io, recording
+from .errors import ParameterError
+from .params import COORDINATES, UNITS
+from .simulation import simulate
+
+DEFAULT_DURATION = 60.0
+
+
+def build_parser() -> cli.ArgumentParser:
+    p = cli.ArgumentParser(prog="python -m fullcar_mj.replay", description=__doc__.split("\n\n")[0])
+    p.add_argument("file", nargs="?", default=None, help="an existing .rrd to open in the viewer")
+    p.add_argument("--duration", default=str(DEFAULT_DURATION), help=f"simulated time [s] (default {DEFAULT_DURATION:g})")
+    p.add_argument("--record-every", default="1", help="log every n-th RK4 step (default 1)")
+    cli.add_model_arguments(p)
+    recording.add_arguments(p)
+    return p
+
+
+def rerun_executable() -> str:
+    """The `rerun` CLI of the installed rerun-sdk (next to the interpreter), else the one on PATH."""
+    here = Path(sys.executable).parent / "rerun"
+    return str(here) if here.exists() else "rerun"
+
+
+def open_file(path: str) -> int:
+    """Check that `path` is a fullcar_mj recording, then open it in the viewer (`rerun FILE`)."""
+    from analysis.recording import read_meta
+
+    try:
+        read_meta(path)
+    except (FileNotFoundError, ValueError) as e:
+        raise ParameterError("FILE", path, "an existing .rrd written by fullcar_mj", str(e)) from None
+    return subprocess.call([rerun_executable(), str(path)])
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    if args.file is not None:
+        if args.rrd:
+            raise ParameterError("--rrd", args.rrd, "unset when opening an existing FILE")
+        return open_file(args.file)
+    params, road = cli.model_from_args(args)
+    steps_per_period, _ = cli.numerics_from_args(args)
+    try:
+        duration = float(args.duration)
+    except ValueError:
+        raise ParameterError("--duration", args.duration, "a number of seconds > 0") from None
+    if not duration > 0 or duration == float("inf"):
+        raise ParameterError("--duration", args.duration, "a number of seconds > 0")
+    every = cli.parse_int("--record-every", args.record_every, 1)
+    spawn = args.spawn or not args.rrd  # default: the viewer
+    t0 = time.perf_counter()
+    traj = simulate(params, road, duration=duration, kinematics=args.kinematics,
+                    steps_per_period=steps_per_period, record_every=every)
+    meta = io.metadata(job="replay", duration_s=float(traj.t[-1]), record_every=every, initial_state="zero",
+                       steps_per_period=int(round(road.period / traj.timestep)), timestep=traj.timestep,
+                       kinematics=args.kinematics, params=params.asdict(), road=road.asdict(),
+                       state_order=list(COORDINATES), units=UNITS)
+    from analysis.poincare import stroboscopic
+
+    with recording.open_recording(args.rrd, spawn, meta=meta) as rec:
+        recording.log_trajectory(rec, traj)
+        if traj.t[-1] > 2 * road.period:
+            sec = stroboscopic(traj, road.period, t0=0.0)
+            recording.log_poincare(rec, sec.x, sec.v)
+    print(f"{'wrote ' + args.rrd if args.rrd else 'streamed'} {len(traj.t)} samples "
+          f"({traj.t[-1]:.1f} s simulated, {time.perf_counter() - t0:.1f} s)")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(cli.run(main))

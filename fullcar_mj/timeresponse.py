@@ -1,0 +1,130 @@
+"""Time response of the full car: z_s(t) (and any other coordinate, and the road) over a window.
+
+    python -m fullcar_mj.timeresponse          # Fig. 7 of the paper: z_s(t) at alpha = 58 deg
+
+Defaults: alpha = 58 deg, f = 3.2 Hz, A = 0.06 m, beta = 9 deg, rest initial state, window
+t = 200..300 s (the run from t = 0 is simulated; the plotted window starts after the 200 s
+transient that the paper's Lyapunov analysis of the same motion also discards, and 100 s = 320
+forcing periods is long enough to show the irregular beats the paper describes). The paper's figure
+itself is not in the text we have, so the window is our choice (docs/recording.md); change it with
+--start/--stop. Every RK4 step in the window is recorded.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import numpy as np
+
+from . import cli, io, recording
+from .errors import ParameterError
+from .params import COORDINATES, CORNERS, UNITS
+from .simulation import simulate
+
+DEFAULT_OUT = Path("results/timeresponse")
+DEFAULT_START, DEFAULT_STOP = 200.0, 300.0
+
+
+def build_parser() -> cli.ArgumentParser:
+    p = cli.ArgumentParser(prog="python -m fullcar_mj.timeresponse", description=__doc__.split("\n\n")[0])
+    w = p.add_argument_group("window")
+    w.add_argument("--start", default=str(DEFAULT_START), help=f"window start [s] (default {DEFAULT_START:g})")
+    w.add_argument("--stop", default=str(DEFAULT_STOP), help=f"window end [s] (default {DEFAULT_STOP:g})")
+    w.add_argument("--coords", default="z_s", help="comma-separated coordinates to plot (default z_s), "
+                   "from " + ",".join(COORDINATES))
+    w.add_argument("--road", action="store_true", help="add a panel with the four road inputs r_k(t)")
+    cli.add_model_arguments(p)
+    p.add_argument("--out", default=str(DEFAULT_OUT), help=f"output folder (default {DEFAULT_OUT})")
+    recording.add_arguments(p)
+    return p
+
+
+def parse_coords(text: str) -> list[str]:
+    names = [x.strip() for x in text.split(",") if x.strip()]
+    bad = [x for x in names if x not in COORDINATES]
+    if not names or bad:
+        raise ParameterError("--coords", text, "a comma-separated list of " + ", ".join(COORDINATES))
+    return list(dict.fromkeys(names))
+
+
+def parse_window(args) -> tuple[float, float]:
+    try:
+        start, stop = float(args.start), float(args.stop)
+    except ValueError:
+        raise ParameterError("--start/--stop", (args.start, args.stop), "numbers [s]") from None
+    if not (np.isfinite(start) and np.isfinite(stop) and 0 <= start < stop):
+        raise ParameterError("--start/--stop", (args.start, args.stop), "0 <= start < stop [s]")
+    return start, stop
+
+
+def window(params, road, start, stop, *, kinematics, steps_per_period):
+    """The trajectory on [start, stop] (every step), continued from the rest state at t = 0."""
+    q0 = qdot0 = None
+    t0 = 0.0
+    if start > 0:
+        pre = simulate(params, road, duration=start, kinematics=kinematics, steps_per_period=steps_per_period)
+        q0, qdot0, t0 = pre.q[-1], pre.qdot[-1], pre.t[-1]
+    return simulate(params, road, duration=stop - t0, q0=q0, qdot0=qdot0, t0=t0, kinematics=kinematics,
+                    steps_per_period=steps_per_period)
+
+
+def plot(traj, coords, with_road, meta, path):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    n = len(coords) + int(with_road)
+    fig, axes = plt.subplots(n, 1, figsize=(11, 2.6 + 2.2 * n), sharex=True, squeeze=False)
+    axes = axes[:, 0]
+    for ax, c in zip(axes, coords):
+        ax.plot(traj.t, traj.q[:, COORDINATES.index(c)], lw=0.5, color="k")
+        ax.set_ylabel(f"{c} [{UNITS[c]}]")
+    if with_road:
+        for k, c in enumerate(CORNERS):
+            axes[-1].plot(traj.t, traj.road[:, k], lw=0.5, label=f"r_{c}")
+        axes[-1].set_ylabel("road [m]")
+        axes[-1].legend(loc="upper right", ncol=4, fontsize=8)
+    axes[-1].set_xlabel("t [s]")
+    axes[-1].set_xlim(traj.t[0], traj.t[-1])
+    r = meta["road"]
+    fig.suptitle(f"Time response (A = {r['A']:g} m, f = {r['f']:g} Hz, beta = {r['beta']:g} deg, "
+                 f"alpha = {r['alpha']:g} deg; rest state at t = 0)")
+    fig.tight_layout()
+    io.save_figure(fig, path, meta)
+    plt.close(fig)
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    params, road = cli.model_from_args(args)
+    steps_per_period, _ = cli.numerics_from_args(args)
+    start, stop = parse_window(args)
+    coords = parse_coords(args.coords)
+    out = Path(args.out)
+    t0 = time.perf_counter()
+    traj = window(params, road, start, stop, kinematics=args.kinematics, steps_per_period=steps_per_period)
+    wall = time.perf_counter() - t0
+    spp = int(round(road.period / traj.timestep))
+    meta = io.metadata(job="timeresponse", window_s=[float(traj.t[0]), float(traj.t[-1])], coords=coords,
+                       road_panel=bool(args.road), initial_state="zero at t = 0", steps_per_period=spp,
+                       timestep=traj.timestep, kinematics=args.kinematics, params=params.asdict(),
+                       road=road.asdict(), state_order=list(COORDINATES), units=UNITS, wall_s=round(wall, 3))
+    io.save_npz(out / "timeresponse.npz", meta, t=traj.t, q=traj.q, qdot=traj.qdot, road=traj.road)
+    plot(traj, coords, args.road, meta, out / "timeresponse.png")
+    if recording.wanted(args):
+        from analysis.poincare import stroboscopic
+
+        with recording.open_recording(args.rrd, args.spawn, meta=meta) as rec:
+            recording.log_trajectory(rec, traj)
+            if traj.t[-1] - traj.t[0] > 2 * road.period:
+                sec = stroboscopic(traj, road.period, t0=0.0)
+                recording.log_poincare(rec, sec.x, sec.v)
+    print(f"wrote {out / 'timeresponse.npz'} and {out / 'timeresponse.png'}"
+          + (f" and {args.rrd}" if args.rrd else "") + f" ({len(traj.t)} samples, {wall:.1f} s)")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(cli.run(main))
