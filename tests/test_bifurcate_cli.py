@@ -106,3 +106,27 @@ def test_rrd_output_holds_the_diagram_and_passes_rerun_verify(tmp_path):
     rerun = Path(sys.executable).parent / "rerun"
     proc = subprocess.run([str(rerun), "rrd", "verify", str(rrd)], capture_output=True, text=True, timeout=60)
     assert proc.returncode == 0, proc.stderr[-2000:]
+
+
+def test_an_interrupted_run_keeps_the_finished_blocks(tmp_path, monkeypatch, capsys):
+    """Ctrl-C during the second block: the first block's values are on disk, marked incomplete."""
+    real = bifurcate.strobe
+    calls = []
+
+    def interrupted(*args, **kwargs):
+        calls.append(1)
+        if len(calls) == 2:
+            raise KeyboardInterrupt
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(bifurcate, "strobe", interrupted)
+    out = tmp_path / "bif"
+    values = ",".join(str(v) for v in range(20))  # blocks of 16 values
+    assert run_cli(["--values", values, "--periods", "3", "--keep", "2", "--out", str(out)]) == 130
+    assert "interrupted" in capsys.readouterr().err
+    data = np.load(out / "bifurcation.npz")
+    meta = json.loads(str(data["meta"]))
+    assert meta["complete"] is False and meta["finished"] == 16
+    assert data["done"].tolist() == [True] * 16 + [False] * 4
+    assert np.isfinite(data["q"][:16]).all() and np.isnan(data["q"][16:]).all()
+    assert not (out / "bifurcation.png").exists()
