@@ -78,7 +78,8 @@ class _Systems:
     """
 
     def __init__(self, params: Sequence[Params], roads: Sequence[Road], *, copies: int,
-                 kinematics: str = "paper", steps_per_period: int | None = None, threads: int = 0):
+                 kinematics: str = "paper", steps_per_period: int | None = None, threads: int = 0,
+                 model_path=None):
         if isinstance(threads, bool) or not isinstance(threads, (int, np.integer)) or threads < 0:
             raise ParameterError("threads", threads, "an integer >= 0 (0: all cores)")
         self.params, self.roads = list(params), list(roads)
@@ -89,7 +90,7 @@ class _Systems:
         if np.any(spp != spp[0]):
             raise ParameterError("steps_per_period", steps_per_period, "the same for every system")
         self.steps_per_period = int(spp[0])
-        m = base_model()
+        m = base_model(model_path)
         rows = [model_fields(m, p, r, kinematics, dt) for p, r, dt in zip(self.params, self.roads, self.timesteps)]
         for name, value in rows[0].items():
             set_field(m, name, value)
@@ -130,8 +131,10 @@ class PeriodMap:
     """
 
     def __init__(self, params: Params | None = None, road: Road | None = None, *, kinematics: str = "paper",
-                 steps_per_period: int | None = None, threads: int = 0, t0: float = 0.0, capacity: int = 2):
+                 steps_per_period: int | None = None, threads: int = 0, t0: float = 0.0, capacity: int = 2,
+                 model_path=None):
         self.params, self.road = params or Params(), road or Road()
+        self.model_path = model_path
         self.kinematics, self.threads, self._spp_arg = kinematics, threads, steps_per_period
         self.t0 = float(t0)
         self.calls = 0
@@ -140,7 +143,7 @@ class PeriodMap:
 
     def _build(self, capacity: int):
         self._sys = _Systems([self.params], [self.road], copies=capacity, kinematics=self.kinematics,
-                             steps_per_period=self._spp_arg, threads=self.threads)
+                             steps_per_period=self._spp_arg, threads=self.threads, model_path=self.model_path)
 
     @property
     def dt(self) -> float:
@@ -164,6 +167,9 @@ class PeriodMap:
         X = np.asarray(X, float)
         if X.ndim != 2 or X.shape[1] != 14:
             raise ParameterError("X", X.shape, "an array of shape (k, 14): public q then qdot")
+        if not np.all(np.isfinite(X)):
+            # MuJoCo would silently reset such a state (and clear its warning): refuse it here
+            raise ParameterError("X", "non-finite state", "finite states")
         k = X.shape[0]
         if k > self._sys.n * self._sys.copies:
             self._build(k)
@@ -180,10 +186,11 @@ class PeriodMap:
 
 
 def period_map(params: Params | None = None, road: Road | None = None, *, kinematics: str = "paper",
-               steps_per_period: int | None = None, threads: int = 0, t0: float = 0.0) -> PeriodMap:
+               steps_per_period: int | None = None, threads: int = 0, t0: float = 0.0,
+               model_path=None) -> PeriodMap:
     """The MuJoCo period map as `step(X)` for analysis.lyapunov.lyapunov (see PeriodMap)."""
     return PeriodMap(params, road, kinematics=kinematics, steps_per_period=steps_per_period,
-                     threads=threads, t0=t0)
+                     threads=threads, t0=t0, model_path=model_path)
 
 
 class MujocoTangent:
@@ -197,7 +204,8 @@ class MujocoTangent:
     """
 
     def __init__(self, params: Params | None = None, road: Road | None = None, *, kinematics: str = "paper",
-                 steps_per_period: int | None = None, threads: int = 0, t0: float = 0.0, eps: float = FD_EPS):
+                 steps_per_period: int | None = None, threads: int = 0, t0: float = 0.0, eps: float = FD_EPS,
+                 model_path=None):
         try:
             eps = float(eps)
         except (TypeError, ValueError):
@@ -206,7 +214,7 @@ class MujocoTangent:
             raise ParameterError("eps", eps, "a number in (0, 1e-2]")
         self.h = eps * FD_SCALE
         self.map = PeriodMap(params, road, kinematics=kinematics, steps_per_period=steps_per_period,
-                             threads=threads, t0=t0, capacity=29)
+                             threads=threads, t0=t0, capacity=29, model_path=model_path)
         self.dt = self.map.dt
 
     def __call__(self, x):
@@ -304,7 +312,7 @@ def _lengths(road: Road, transient, duration, n_segments) -> tuple[int, int]:
 def lambda1(params: Params | None = None, road: Road | None = None, *, transient: float = 200.0,
             duration: float = 1500.0, engine: str = "mujoco", kinematics: str = "paper",
             steps_per_period: int | None = None, threads: int = 0, d0: float = 1e-8,
-            n_segments: int = 10, q0=None, qdot0=None):
+            n_segments: int = 10, q0=None, qdot0=None, model_path=None):
     """Largest Lyapunov exponent from rest (or q0, qdot0) at t = 0.
 
     The first `transient` seconds are run (whole forcing periods) with renormalisation but without
@@ -319,7 +327,8 @@ def lambda1(params: Params | None = None, road: Road | None = None, *, transient
     nt, n = _lengths(road, transient, duration, n_segments)
     x0 = _initial_state(q0, qdot0)
     if engine == "mujoco":
-        step = period_map(params, road, kinematics=kinematics, steps_per_period=steps_per_period, threads=threads)
+        step = period_map(params, road, kinematics=kinematics, steps_per_period=steps_per_period, threads=threads,
+                          model_path=model_path)
         return alyap.lyapunov(step, x0, road.period, n, d0=d0, transient=nt, n_segments=n_segments)
     if engine == "ode":
         if kinematics != "paper":
@@ -332,7 +341,7 @@ def lambda1(params: Params | None = None, road: Road | None = None, *, transient
 def spectrum(params: Params | None = None, road: Road | None = None, *, transient: float = 200.0,
              duration: float = 1500.0, engine: str = "mujoco", k: int = 14, kinematics: str = "paper",
              steps_per_period: int | None = None, threads: int = 0, n_segments: int = 10,
-             q0=None, qdot0=None, eps: float = FD_EPS):
+             q0=None, qdot0=None, eps: float = FD_EPS, model_path=None):
     """The k largest exponents by QR (analysis.lyapunov.lyapunovspectrum) from MuJoCo FD tangent
     maps (engine="mujoco") or the analytic ODE's (engine="ode"); lengths as in `lambda1`."""
     params, road = params or Params(), road or Road()
@@ -341,7 +350,7 @@ def spectrum(params: Params | None = None, road: Road | None = None, *, transien
     x0 = _initial_state(q0, qdot0)
     if engine == "mujoco":
         ts = MujocoTangent(params, road, kinematics=kinematics, steps_per_period=steps_per_period,
-                           threads=threads, eps=eps)
+                           threads=threads, eps=eps, model_path=model_path)
     elif engine == "ode":
         ts = OdeTangent(params, road, steps_per_period=steps_per_period)
     else:
@@ -385,7 +394,7 @@ def lambda1_many(params: Sequence[Params] | Params, roads: Sequence[Road] | Road
                  periods: int = 4800, q0=None, qdot0=None, t0=0.0, kinematics: str = "paper",
                  steps_per_period: int | None = None, threads: int = 0, d0: float = 1e-8,
                  n_segments: int = 10, keep: int = 0,
-                 progress: Callable[[int], None] | None = None) -> ManyResult:
+                 progress: Callable[[int], None] | None = None, model_path=None) -> ManyResult:
     """λ1 of many parameter points at once: two MuJoCo simulations per point in one batch, all
     advanced one forcing period per batch call (parallel on `threads`, 0 = all cores).
 
@@ -417,7 +426,8 @@ def lambda1_many(params: Sequence[Params] | Params, roads: Sequence[Road] | Road
     scale = np.maximum(1.0, np.linalg.norm(np.nan_to_num(x0), axis=1))
     if not (np.isfinite(d0) and np.all(100 * np.finfo(float).eps * scale < d0) and np.all(d0 <= 1e-2 * scale)):
         raise ParameterError("d0", d0, "(100 eps, 1e-2] x max(1, |x0|)")
-    sysm = _Systems(ps, rs, copies=2, kinematics=kinematics, steps_per_period=steps_per_period, threads=threads)
+    sysm = _Systems(ps, rs, copies=2, kinematics=kinematics, steps_per_period=steps_per_period, threads=threads,
+                    model_path=model_path)
     T = sysm.periods
     t0 = np.broadcast_to(np.asarray(t0, float), (n_pts,))
 
@@ -473,3 +483,39 @@ def lambda1_many(params: Sequence[Params] | Params, roads: Sequence[Road] | Road
     strobe[[bool(r) for r in reasons]] = np.nan
     return ManyResult(lambda1=lam, stderr=err, reasons=tuple(reasons), strobe=strobe, transient=transient,
                       n=periods, n_segments=n_segments, d0=float(d0), dt=T)
+
+
+#: bifurcate --lyapunov: periods run from the end state of each run to align the perturbation
+#: (not accumulated), and the default number of accumulated periods (400 T = 125 s at 3.2 Hz)
+SWEEP_ALIGN_PERIODS = 20
+SWEEP_PERIODS = 400
+
+
+def classify_sweep(runs, q, qdot, *, periods: int, lyapunov_periods: int = SWEEP_PERIODS,
+                   kinematics: str = "paper", steps_per_period: int | None = None, threads: int = 0,
+                   progress: Callable[[int], None] | None = None, model_path=None) -> dict:
+    """λ1 and the analysis.classify label of every run of a sweep (bifurcate --lyapunov).
+
+    runs: [(Params, Road)]; q, qdot (n, keep, 7): the strobe points of runs that started from rest
+    at t = 0 and ran `periods` forcing periods. λ1 continues each run from its last strobe state at
+    t = periods T: SWEEP_ALIGN_PERIODS periods of alignment, then `lyapunov_periods` accumulated
+    (lambda1_many, all values in one batch). The label classifies the run's strobe points (q, qdot)
+    with that λ1. Returns arrays lambda1, lambda1_err (1/s), label (str), period (0: none).
+    """
+    ps, rs = [p for p, _ in runs], [r for _, r in runs]
+    t0 = periods * np.array([r.period for r in rs])
+    res = lambda1_many(ps, rs, transient=SWEEP_ALIGN_PERIODS, periods=lyapunov_periods, q0=q[:, -1],
+                       qdot0=qdot[:, -1], t0=t0, kinematics=kinematics, steps_per_period=steps_per_period,
+                       threads=threads, progress=progress, model_path=model_path)
+    from analysis.classify import classify
+
+    labels, period = [], np.zeros(len(runs), int)
+    for i in range(len(runs)):
+        pts = np.concatenate([q[i], qdot[i]], axis=1)
+        if res.reasons[i] or not np.all(np.isfinite(pts)):
+            labels.append("divergent")
+            continue
+        c = classify(pts, res.lambda1[i], res.stderr[i])
+        labels.append(c.label)
+        period[i] = c.period or 0
+    return dict(lambda1=res.lambda1, lambda1_err=res.stderr, label=np.array(labels), period=period)
