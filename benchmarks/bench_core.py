@@ -106,7 +106,7 @@ def main() -> None:
     ap.add_argument("--quick", action="store_true", help="skip the default bifurcate run")
     args = ap.parse_args()
     p, road = fc.Params(), fc.Road(alpha=58.0)
-    m = build_model(p, road)
+    m = build_model(p, road, visual=False)  # the model simulate/strobe step (geoms only draw)
     print(f"fullcar-mj core benchmark: mujoco {mujoco.__version__}, {os.cpu_count()} CPUs, "
           f"RK4 dt = {m.opt.timestep * 1e3:.4f} ms (128 steps per 3.2 Hz period)\n")
 

@@ -90,7 +90,7 @@ class _Systems:
         if np.any(spp != spp[0]):
             raise ParameterError("steps_per_period", steps_per_period, "the same for every system")
         self.steps_per_period = int(spp[0])
-        m = base_model(model_path)
+        m = base_model(model_path, visual=False)
         rows = [model_fields(m, p, r, kinematics, dt) for p, r, dt in zip(self.params, self.roads, self.timesteps)]
         for name, value in rows[0].items():
             set_field(m, name, value)

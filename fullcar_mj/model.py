@@ -55,19 +55,27 @@ def check_layout(m: mujoco.MjModel) -> None:
         raise ValueError("model layout: chassis and wheels must not be rotated at q = 0")
 
 
-@lru_cache(maxsize=4)
-def _base(path: str) -> mujoco.MjModel:
+@lru_cache(maxsize=8)
+def _base(path: str, visual: bool) -> mujoco.MjModel:
     m = load_mjcf(path)
     try:
         check_layout(m)
     except ValueError as e:
         raise ParameterError("model", path, "an MJCF file with the fullcar layout", str(e)) from None
+    if not visual:
+        # The geoms only draw the car (no mass, no contacts), yet MuJoCo places every one of them at
+        # each of RK4's four stages: without them a step is ~8 % cheaper and bit-for-bit the same.
+        spec = mujoco.MjSpec.from_file(path)
+        for geom in list(spec.geoms):
+            spec.delete(geom)
+        m = spec.compile()
     return m
 
 
-def base_model(model_path: str | Path | None = None) -> mujoco.MjModel:
-    """A fresh copy of the compiled MJCF (default: models/fullcar.xml), layout checked."""
-    return copy.copy(_base(str(Path(model_path or MODEL_PATH).resolve())))
+def base_model(model_path: str | Path | None = None, *, visual: bool = True) -> mujoco.MjModel:
+    """A fresh copy of the compiled MJCF (default: models/fullcar.xml), layout checked; with
+    visual=False, without its (purely visual) geoms, for simulation."""
+    return copy.copy(_base(str(Path(model_path or MODEL_PATH).resolve()), visual))
 
 
 def max_frequency(params: Params) -> float:
@@ -157,15 +165,16 @@ def set_field(m: mujoco.MjModel, name: str, value) -> None:
 
 def build_model(params: Params | None = None, road: Road | None = None, *, kinematics: str = "paper",
                 steps_per_period: int | None = None, timestep: float | None = None,
-                model_path: str | Path | None = None) -> mujoco.MjModel:
+                model_path: str | Path | None = None, visual: bool = True) -> mujoco.MjModel:
     """A compiled MjModel of the car for these parameters (default Table 1) and road.
 
     The step is one forcing period / steps_per_period (default 128), so stroboscopic instants
-    t_k = k/f fall on steps; or an explicit `timestep` (seconds) for sweeps over f.
+    t_k = k/f fall on steps; or an explicit `timestep` (seconds) for sweeps over f. visual=False
+    leaves out the geoms, which only draw the car.
     """
     params = params or Params()
     road = road or Road()
-    m = base_model(model_path)
+    m = base_model(model_path, visual=visual)
     dt = timestep_for(params, road, steps_per_period, timestep)
     for name, value in model_fields(m, params, road, kinematics, dt).items():
         set_field(m, name, value)

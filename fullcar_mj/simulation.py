@@ -101,7 +101,7 @@ def simulate(params: Params | None = None, road: Road | None = None, *, duration
         raise ParameterError("record_every", record_every, "an integer >= 1")
     nstep = max(nstep - nstep % record_every, record_every)
 
-    m = base_model(model_path)
+    m = base_model(model_path, visual=False)
     for name, value in model_fields(m, params, road, kinematics, dt).items():
         set_field(m, name, value)
     qpos0, qvel0 = _initial(q0, qdot0)
@@ -179,7 +179,7 @@ def strobe(params: Sequence[Params] | Params, roads: Sequence[Road] | Road, *, p
     dts = [timestep_for(p, r, spp) for p, r in zip(ps, rs)]
     spp_eff = int(round(rs[0].period / dts[0]))
 
-    m = base_model(model_path)
+    m = base_model(model_path, visual=False)
     rows = [model_fields(m, p, r, k, dt) for p, r, k, dt in zip(ps, rs, ks, dts)]
     for name, value in rows[0].items():
         set_field(m, name, value)

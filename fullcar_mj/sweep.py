@@ -337,7 +337,7 @@ def run_sweep(settings: SweepSettings, *, threads: int = 2, resume: dict | None 
     progress(k) gets the number of simulation steps just done. Returns (result, state, psi).
     """
     s = settings
-    m = base_model(s.model)
+    m = base_model(s.model, visual=False)
     road0 = s.road.replace(f=float(s.frequencies[0]))
     for name, value in model_fields(m, s.params, road0, s.kinematics, float(s.timesteps(s.fmin))).items():
         set_field(m, name, value)

@@ -30,8 +30,10 @@
 
   <!-- timestep = 1 / (f * 128): 128 RK4 steps per forcing period at the default f = 3.2 Hz -->
   <option timestep="0.00244140625" integrator="RK4" gravity="0 0 -9.81">
-    <!-- no contacts, limits or equality constraints exist: skip the constraint pipeline -->
-    <flag contact="disable" constraint="disable"/>
+    <!-- No contacts, limits, equality constraints or joint springs exist: skip those stages. (Never
+         disable damper too: with both spring and damper off MuJoCo skips mj_passive, callback
+         included.) -->
+    <flag contact="disable" constraint="disable" spring="disable"/>
   </option>
 
   <custom>

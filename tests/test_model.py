@@ -260,3 +260,18 @@ def test_a_diverging_run_is_reported_not_reset():
     assert list(res.diverged) == [True, False]
     assert np.isnan(res.q[0]).all() and np.isfinite(res.q[1]).all()
     assert "n_tf" in res.reasons[0] and res.reasons[1] == ""
+
+
+def test_the_simulation_model_without_visual_geoms_steps_bit_for_bit_the_same():
+    """simulate/strobe step a copy without the geoms (they only draw the car): same numbers."""
+    visual, bare = build_model(fc.Params(), fc.Road()), build_model(fc.Params(), fc.Road(), visual=False)
+    assert visual.ngeom > 0 and bare.ngeom == 0
+    out = []
+    with callback.installed():
+        for m in (visual, bare):
+            d = mujoco.MjData(m)
+            mujoco.mj_step(m, d, nstep=2000)
+            out.append(np.concatenate([d.qpos, d.qvel]))
+    np.testing.assert_array_equal(out[0], out[1])
+    tr = fc.simulate(fc.Params(), fc.Road(), duration=2000 * visual.opt.timestep, record_every=2000)
+    np.testing.assert_array_equal(tr.q[-1], out[0][[0, 2, 1, 3, 4, 5, 6]])
