@@ -10,6 +10,7 @@ pure-Python callback is the same force law in scalar Python (checked against the
 from __future__ import annotations
 
 import argparse
+import contextlib
 import math
 import os
 import subprocess
@@ -91,10 +92,10 @@ def check_python_callback(m, cb) -> float:
     return worst
 
 
-def batch_rate(m, nsim, nthread, nstep) -> float:
+def batch_rate(m, nsim, nthread, nstep, with_callback=True) -> float:
     b = mujoco.batch.Batch(m, nsim, nthread)
     b.reset()
-    with callback.installed():
+    with callback.installed() if with_callback else contextlib.nullcontext():
         b.step(nstep=64)
         t0 = time.perf_counter()
         b.step(nstep=nstep)
@@ -110,17 +111,23 @@ def main() -> None:
     print(f"fullcar-mj core benchmark: mujoco {mujoco.__version__}, {os.cpu_count()} CPUs, "
           f"RK4 dt = {m.opt.timestep * 1e3:.4f} ms (128 steps per 3.2 Hz period)\n")
 
-    n = 40_000
-    r_none = rate(m, n)
-    r_c = rate(m, n, callback.PASSIVE)
     cb = python_passive(p, road)
     err = check_python_callback(m, cb)
-    r_py = rate(m, n // 10, cb, repeat=1)
-    print("single simulation, one thread (mj_step loop in C):")
+    # interleaved best-of-5, so that a slow spell of the machine hits every variant alike
+    variants = {"none": (None, 40_000), "C": (callback.PASSIVE, 40_000), "python": (cb, 8_000)}
+    best = {k: 0.0 for k in variants}
+    for _ in range(5):
+        for k, (fn, nstep) in variants.items():
+            best[k] = max(best[k], rate(m, nstep, fn, repeat=1))
+    r_none, r_c, r_py = best["none"], best["C"], best["python"]
+    cost_c, cost_py = 1 / r_c - 1 / r_none, 1 / r_py - 1 / r_none  # seconds per step spent in callbacks
+    print("single simulation, one thread (mj_step loop in C), best of 5 interleaved runs:")
     print(f"  no callback (free fall)   {r_none / 1e3:8.1f} k steps/s")
     print(f"  C callback                {r_c / 1e3:8.1f} k steps/s   cost over none: {100 * (r_none / r_c - 1):5.1f} %")
-    print(f"  pure-Python callback      {r_py / 1e3:8.1f} k steps/s   C is {r_c / r_py:5.1f}x faster "
+    print(f"  pure-Python callback      {r_py / 1e3:8.1f} k steps/s   stepping with C is {r_c / r_py:5.1f}x faster "
           f"(same forces to {err:.0e})")
+    print(f"  time in the callback per step: C {cost_c * 1e9:6.0f} ns, Python {cost_py * 1e9:6.0f} ns "
+          f"({cost_py / max(cost_c, 1e-12):.0f}x)")
 
     c = ode.constants(p)
     t0 = time.perf_counter()
@@ -132,11 +139,17 @@ def main() -> None:
           f"= {sim_c / (20.0 / t_ode):.0f}x")
     del c
 
-    print("\nmujoco.batch, 72 simulations:")
-    b1 = batch_rate(m, 72, 1, 2000)
-    b2 = batch_rate(m, 72, 2, 2000)
-    print(f"  1 thread  {b1 / 1e3:8.1f} k sim-steps/s")
-    print(f"  2 threads {b2 / 1e3:8.1f} k sim-steps/s   speed-up {b2 / b1:4.2f}x")
+    print("\nmujoco.batch, 72 simulations, best of 3 interleaved runs:")
+    rates = {k: 0.0 for k in ("none1", "c1", "c2")}
+    for _ in range(3):
+        rates["none1"] = max(rates["none1"], batch_rate(m, 72, 1, 1000, with_callback=False))
+        rates["c1"] = max(rates["c1"], batch_rate(m, 72, 1, 1000))
+        rates["c2"] = max(rates["c2"], batch_rate(m, 72, 2, 1000))
+    print(f"  1 thread, no callback  {rates['none1'] / 1e3:8.1f} k sim-steps/s")
+    print(f"  1 thread, C callback   {rates['c1'] / 1e3:8.1f} k sim-steps/s   cost over none: "
+          f"{100 * (rates['none1'] / rates['c1'] - 1):5.1f} %")
+    print(f"  2 threads, C callback  {rates['c2'] / 1e3:8.1f} k sim-steps/s   speed-up over 1 thread "
+          f"{rates['c2'] / rates['c1']:4.2f}x")
 
     if not args.quick:
         with tempfile.TemporaryDirectory() as tmp:

@@ -18,6 +18,7 @@
 // Reentrant: no mju_error, and no shared mutable state (the only static is a per-thread cache of
 // the derived constants, validated against its inputs); it may run on several threads at once.
 
+#define _GNU_SOURCE  // sincos()
 #include <math.h>
 #include <string.h>
 
@@ -147,8 +148,8 @@ static const Corners* corners(const mjModel* m) {
 // r_fr = A sin(psi), r_fl = A sin(psi + beta), r_rr = A sin(psi + alpha), r_rl = ... + alpha + beta,
 // psi = omega t + psi0; the phase shifts are applied by the angle-sum identities.
 static void road(const Corners* c, mjtNum t, mjtNum r[NCORNER], mjtNum dr[NCORNER]) {
-  const mjtNum psi = c->omega * t + c->psi0;
-  const mjtNum s = sin(psi), co = cos(psi);
+  mjtNum s, co;
+  sincos(c->omega * t + c->psi0, &s, &co);
   for (int k = 0; k < NCORNER; k++) {
     r[k] = c->A * (s * c->cos_phase[k] + co * c->sin_phase[k]);
     dr[k] = c->A * c->omega * (co * c->cos_phase[k] - s * c->sin_phase[k]);
@@ -177,7 +178,9 @@ void fullcar_passive(const mjModel* m, mjData* d) {
   const mjtNum* v = d->qvel;
   mjtNum* f = d->qfrc_passive;
   const mjtNum z = q[0], theta = q[1], phi = q[2];
-  const mjtNum sphi = sin(phi), cphi = cos(phi), sth = sin(theta), cth = cos(theta);
+  mjtNum sphi, cphi, sth, cth;
+  sincos(phi, &sphi, &cphi);
+  sincos(theta, &sth, &cth);
 
   for (int k = 0; k < NCORNER; k++) {
     const mjtNum zk = q[3 + k], dzk = v[3 + k];
