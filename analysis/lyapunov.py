@@ -35,6 +35,8 @@ from typing import Callable, Optional
 import numpy as np
 from scipy.spatial import cKDTree
 
+from ._validate import positive_finite
+
 __all__ = [
     "BITS_PER_NAT",
     "to_bits",
@@ -239,13 +241,7 @@ def _check_int(name, value, minimum):
 
 
 def _check_dt(dt):
-    try:
-        dt = float(dt)
-    except (TypeError, ValueError):
-        raise ValueError(f"dt must be a finite number > 0, got {dt!r}") from None
-    if not (np.isfinite(dt) and dt > 0):
-        raise ValueError(f"dt must be a finite number > 0, got {dt!r}")
-    return dt
+    return positive_finite("dt", dt)
 
 
 def _check_state(x0):

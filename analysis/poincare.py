@@ -38,6 +38,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import brentq
 
+from ._validate import positive_finite as _positive_finite
+
 __all__ = ["Section", "stroboscopic", "poincaresos", "hermite_eval", "accel_estimate"]
 
 #: Default tolerance for "a sample falls on the strobe instant", relative to the local sample spacing.
@@ -125,16 +127,6 @@ def _validate(t, x, v):
     if not (np.all(np.isfinite(x)) and np.all(np.isfinite(v))):
         raise ValueError("x and v must be finite (no NaN/inf)")
     return t, x, v
-
-
-def _positive_finite(name, value):
-    try:
-        value = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a finite number > 0, got {value!r}") from None
-    if not (math.isfinite(value) and value > 0):
-        raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
-    return value
 
 
 def _finite(name, value):
