@@ -87,8 +87,13 @@ def load_mjcf(path: str | Path) -> mujoco.MjModel:
 
 
 @lru_cache(maxsize=8)
+def _compiled(path: str) -> mujoco.MjModel:
+    return load_mjcf(path)
+
+
+@lru_cache(maxsize=8)
 def _defaults_from(path: str) -> dict:
-    m = load_mjcf(path)
+    m = _compiled(path)
     body, site, numeric = m.body, m.site, m.numeric
     su, ti = numeric("suspension").data, numeric("tire").data
     inertia = body("chassis").inertia
@@ -104,7 +109,7 @@ def _defaults_from(path: str) -> dict:
 
 @lru_cache(maxsize=8)
 def _road_defaults_from(path: str) -> dict:
-    ro = load_mjcf(path).numeric("road").data
+    ro = _compiled(path).numeric("road").data
     return dict(A=ro[0], f=ro[1], alpha=ro[2], beta=ro[3], psi0=ro[4])
 
 
