@@ -541,7 +541,6 @@ def comparison_rows(res: SweepResult) -> list[list]:
     rel_threshold = WEAK_REL_THRESHOLD instead of 0.2), overlap (a found region overlaps the
     paper's, widened by MATCH_TOL), missing, outside (the grid does not cover it), extra (not in the paper)."""
     rows = []
-    f_lo_grid, f_hi_grid = res.settings.fmin, min(res.settings.fmax, float(res.f[0, max(res.done - 1, 0)]))
     used_j, used_r = set(), set()
     for d, c, kind, lo, hi, note in PAPER_FEATURES:
         paper = f"{lo:g}" if kind == "jump" else f"{lo:g}-{hi:g}"
