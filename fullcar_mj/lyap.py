@@ -24,24 +24,19 @@ import dataclasses
 import math
 from typing import Callable, Sequence
 
-import mujoco
-import mujoco.batch
 import numpy as np
 
 from analysis import lyapunov as alyap
 
 from . import callback, ode
 from .errors import DivergenceError, ParameterError
-from .model import (base_model, model_fields, public_from_qpos, qpos_from_public, set_field,
-                    timestep_for)
+from .model import public_from_qpos, qpos_from_public, timestep_for
 from .params import Params, Road
+from .simulation import _BAD, batch_of
 
 __all__ = ["PeriodMap", "MujocoTangent", "OdeTangent", "period_map", "tangent_map", "ode_tangent_map",
            "lambda1", "lambda1_many", "spectrum", "ManyResult", "FD_EPS", "FD_SCALE"]
 
-_BAD = [int(mujoco.mjtWarning.mjWARN_BADQACC), int(mujoco.mjtWarning.mjWARN_BADQPOS),
-        int(mujoco.mjtWarning.mjWARN_BADQVEL)]
-_SETCONST_INPUTS = {"body_mass", "body_inertia", "body_pos", "site_pos", "opt.gravity", "opt.timestep"}
 
 #: finite-difference step of the MuJoCo tangent map, relative to FD_SCALE (see docs/lyapunov.md:
 #: measured against the exact derivative of the RK4 map, the error is smallest near 1e-6)
@@ -90,21 +85,8 @@ class _Systems:
         if np.any(spp != spp[0]):
             raise ParameterError("steps_per_period", steps_per_period, "the same for every system")
         self.steps_per_period = int(spp[0])
-        m = base_model(model_path, visual=False)
-        rows = [model_fields(m, p, r, kinematics, dt) for p, r, dt in zip(self.params, self.roads, self.timesteps)]
-        for name, value in rows[0].items():
-            set_field(m, name, value)
-        mujoco.mj_setConst(m, mujoco.MjData(m))
-        nsim = self.n * self.copies
-        self.batch = b = mujoco.batch.Batch(m, nsim, threads)
-        varying = [k for k in rows[0] if any(np.any(row[k] != rows[0][k]) for row in rows[1:])]
-        for name in varying:
-            field = b.expand(name)
-            stacked = np.repeat(np.stack([row[name] for row in rows]), self.copies, axis=0)
-            field[:] = stacked.reshape(field.shape)
-        if set(varying) & _SETCONST_INPUTS:
-            b.set_const()
-        b.reset()
+        runs = [(p, r, kinematics, dt) for p, r, dt in zip(self.params, self.roads, self.timesteps)]
+        self.batch = b = batch_of(runs, threads=threads, model_path=model_path, copies=self.copies)
         self.qpos, self.qvel, self.time = b.bind("qpos"), b.bind("qvel"), b.bind("time")
 
     def advance(self, ids: np.ndarray, X: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -15,16 +15,16 @@ import numpy as np
 
 from . import callback
 from .errors import DivergenceError, ParameterError
-from .model import (PUBLIC_OF_QPOS, base_model, build_model, max_frequency, model_fields,
+from .model import (PUBLIC_OF_QPOS, base_model, build_model, model_fields,
                     public_from_qpos, qpos_from_public, set_field, timestep_for)
 from .params import Params, Road
 
 _BAD = [int(mujoco.mjtWarning.mjWARN_BADQACC), int(mujoco.mjtWarning.mjWARN_BADQPOS),
         int(mujoco.mjtWarning.mjWARN_BADQVEL)]
 _TIME = mujoco.mjtState.mjSTATE_TIME
-_BLOCK_STEPS = 20_000
+_BLOCK_STEPS = 20_000  # rollout block: bounds memory of long runs
 # fields of model_fields that mj_setConst reads (masses and the body tree geometry)
-_SETCONST_INPUTS = {"body_mass", "body_inertia", "body_pos", "site_pos", "opt.gravity", "opt.timestep"}  # rollout block: bounds memory of long runs
+_SETCONST_INPUTS = {"body_mass", "body_inertia", "body_pos", "site_pos", "opt.gravity", "opt.timestep"}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -69,6 +69,26 @@ def _describe(params: Params, road: Road) -> dict:
     return {**params.asdict(), **{f"road.{k}": v for k, v in road.asdict().items()}}
 
 
+def batch_of(runs: Sequence[tuple], *, threads: int = 0, model_path=None, copies: int = 1) -> mujoco.batch.Batch:
+    """A reset mujoco.batch.Batch with one simulation per (Params, Road, kinematics, timestep) run,
+    each repeated `copies` times (row i * copies + j is copy j of run i). The first run's values go
+    into the shared model; fields that differ between runs are expanded per simulation."""
+    m = base_model(model_path, visual=False)
+    rows = [model_fields(m, p, r, k, dt) for p, r, k, dt in runs]
+    for name, value in rows[0].items():
+        set_field(m, name, value)
+    mujoco.mj_setConst(m, mujoco.MjData(m))
+    b = mujoco.batch.Batch(m, len(rows) * copies, threads)
+    varying = [name for name in rows[0] if any(np.any(row[name] != rows[0][name]) for row in rows[1:])]
+    for name in varying:
+        field = b.expand(name)
+        field[:] = np.repeat(np.stack([row[name] for row in rows]), copies, axis=0).reshape(field.shape)
+    if set(varying) & _SETCONST_INPUTS:
+        b.set_const()
+    b.reset()
+    return b
+
+
 def simulate(params: Params | None = None, road: Road | None = None, *, duration: float | None = None,
              periods: int | None = None, q0=None, qdot0=None, t0: float = 0.0,
              kinematics: str = "paper", steps_per_period: int | None = None,
@@ -101,13 +121,8 @@ def simulate(params: Params | None = None, road: Road | None = None, *, duration
         raise ParameterError("record_every", record_every, "an integer >= 1")
     nstep = max(nstep - nstep % record_every, record_every)
 
-    m = base_model(model_path, visual=False)
-    for name, value in model_fields(m, params, road, kinematics, dt).items():
-        set_field(m, name, value)
     qpos0, qvel0 = _initial(q0, qdot0)
-    mujoco.mj_setConst(m, mujoco.MjData(m))
-    b = mujoco.batch.Batch(m, 1, 1)
-    b.reset()
+    b = batch_of([(params, road, kinematics, dt)], threads=1, model_path=model_path)
     b.bind("qpos")[:] = qpos0
     b.bind("qvel")[:] = qvel0
     b.bind("time")[:] = t0
@@ -179,19 +194,7 @@ def strobe(params: Sequence[Params] | Params, roads: Sequence[Road] | Road, *, p
     dts = [timestep_for(p, r, spp) for p, r in zip(ps, rs)]
     spp_eff = int(round(rs[0].period / dts[0]))
 
-    m = base_model(model_path, visual=False)
-    rows = [model_fields(m, p, r, k, dt) for p, r, k, dt in zip(ps, rs, ks, dts)]
-    for name, value in rows[0].items():
-        set_field(m, name, value)
-    mujoco.mj_setConst(m, mujoco.MjData(m))
-    b = mujoco.batch.Batch(m, n, threads)
-    varying = [name for name in rows[0] if any(np.any(row[name] != rows[0][name]) for row in rows[1:])]
-    for name in varying:
-        field = b.expand(name)
-        field[:] = np.stack([row[name] for row in rows]).reshape(field.shape)
-    if set(varying) & _SETCONST_INPUTS:
-        b.set_const()
-    b.reset()
+    b = batch_of(list(zip(ps, rs, ks, dts)), threads=threads, model_path=model_path)
     qpos0, qvel0 = _initial(q0, qdot0, n)
     qpos, qvel, time = b.bind("qpos"), b.bind("qvel"), b.bind("time")
     qpos[:], qvel[:], time[:] = qpos0, qvel0, 0.0
