@@ -4,7 +4,7 @@ VENV ?= .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed-stamp
 
-.PHONY: setup demo test test-slow test-all bench clean
+.PHONY: setup demo test test-slow test-all bench reproduce reproduce-paper clean
 
 # (re)install when the package definition or the compiled callback changes
 $(STAMP): pyproject.toml setup.py fullcar_mj/csrc/passive.c
@@ -25,6 +25,13 @@ test-slow: $(STAMP)
 
 test-all: $(STAMP)
 	$(BIN)/python -m pytest -m "slow or not slow"
+
+# every figure of the paper and report/REPORT.md (quick: minutes; paper: the paper's protocol, ~1.5 h)
+reproduce: $(STAMP)
+	$(BIN)/python -m fullcar_mj.reproduce --fidelity quick
+
+reproduce-paper: $(STAMP)
+	$(BIN)/python -m fullcar_mj.reproduce --fidelity paper --out report/paper
 
 bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_core.py

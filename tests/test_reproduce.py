@@ -1,0 +1,122 @@
+"""The one-command reproduction: a tiny configuration runs every stage, every claim row is filled
+from the computed data, stages are cached by their inputs, and bad input names the option."""
+
+import csv
+import json
+import re
+
+import numpy as np
+import pytest
+
+from fullcar_mj import reproduce, sweep
+from fullcar_mj.errors import ParameterError
+from fullcar_mj.lyapunov import PAPER_WOLF_BITS
+from fullcar_mj.params import COORDINATES
+
+N_CLAIMS = len(sweep.PAPER_FEATURES) + len(reproduce.PAPER_ALPHA_BANDS) + 1 + 1 + len(COORDINATES)
+
+
+@pytest.fixture(scope="module")
+def smoke(tmp_path_factory):
+    out = tmp_path_factory.mktemp("report")
+    assert reproduce.main(["--fidelity", "smoke", "--out", str(out), "--threads", "2"]) == 0
+    return out
+
+
+def _claims(out):
+    data = json.loads((out / "claims.json").read_text())
+    return data["meta"], [dict(zip(data["header"], r)) for r in data["rows"]]
+
+
+def test_every_claim_row_is_filled_from_computed_data(smoke):
+    meta, rows = _claims(smoke)
+    assert len(rows) == N_CLAIMS
+    assert meta["absent"] == [] and set(meta["stages"]) == set(reproduce.STAGES)
+    for r in rows:
+        for k, v in r.items():
+            assert isinstance(v, str) and v.strip(), (k, r)
+            assert not re.search(r"\b(nan|None|TODO|inf)\b", v), (k, r)
+        assert r["status"] in ("agrees", "close", "differs", "missing"), r  # the grid covers every feature
+
+    # section 3: the found frequency is the sweep's own comparison, feature by feature
+    with open(smoke / "cache/fig3/comparison.csv", newline="") as f:
+        paper_rows = [c for c in csv.DictReader(f) if c["paper_hz"]]
+    fig3 = [r for r in rows if r["figure"] == "Fig. 3"]
+    assert len(fig3) == len(paper_rows) == len(sweep.PAPER_FEATURES)
+    for r, c in zip(fig3, paper_rows):
+        assert r["paper"] == f"{c['paper_hz']} Hz"
+        if c["found_hz"]:
+            assert r["ours"] == f"{c['found_hz']} Hz"
+
+    # section 4 bands: recomputed here from the labels of the bifurcation run
+    with np.load(smoke / "cache/fig4/bifurcation.npz") as z:
+        values, labels = z["values"], z["label"].astype(str)
+    nonper = np.isin(labels, ("chaotic", "quasi-periodic"))
+    for r, (lo, hi) in zip([r for r in rows if r["figure"] == "Fig. 4"], reproduce.PAPER_ALPHA_BANDS):
+        inside = (values >= lo) & (values <= hi)
+        assert r["reading"].startswith(f"{nonper[inside].mean():.0%} of the {inside.sum()} values")
+
+    # Fig. 5: the counts of the labels of the lambda1 scan
+    with np.load(smoke / "cache/fig5/lyapunov_alpha.npz") as z:
+        lab5 = z["label"].astype(str)
+    (r5,) = [r for r in rows if r["figure"] == "Fig. 5"]
+    assert r5["ours"].startswith(f"chaotic {(lab5 == 'chaotic').sum()}, periodic {(lab5 == 'periodic').sum()}")
+
+    # the Lyapunov values: the job's JSON, per coordinate, next to the paper's
+    lyap = json.loads((smoke / "cache/lyapunov/lyapunov.json").read_text())
+    sec4 = [r for r in rows if r["figure"] == "Sec. 4"]
+    assert sec4[0]["ours"].startswith(f"lambda1 = {lyap['lambda1_bits']:.4f} +- ")
+    for r, name in zip(sec4[1:], COORDINATES):
+        assert r["paper"] == f"{PAPER_WOLF_BITS[name]:g} bits/s"
+        assert r["ours"] == f"{lyap['wolf'][name]['lambda1_bits']:.3f} +- {lyap['wolf'][name]['stderr_bits']:.3f} bits/s"
+
+
+def test_report_has_every_figure_and_the_table(smoke):
+    text = (smoke / "REPORT.md").read_text()
+    _, rows = _claims(smoke)
+    for name in reproduce.STAGES:
+        png = smoke / f"{name}.png"
+        assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+        assert f"]({name}.png)" in text
+    table = [ln for ln in text.splitlines() if ln.startswith("| Fig. ") or ln.startswith("| Sec. ")]
+    assert len(table) == len(rows)
+    assert "python -m fullcar_mj.reproduce --fidelity smoke" in text
+    assert "docs/model.md" in text
+
+
+def test_stages_are_cached_by_their_inputs(smoke, capsys, monkeypatch):
+    before = {n: (smoke / "cache" / n / "stage.json").read_text() for n in reproduce.STAGES}
+    assert reproduce.main(["--fidelity", "smoke", "--out", str(smoke)]) == 0
+    assert capsys.readouterr().out.count("inputs unchanged: cached") == len(reproduce.STAGES)
+    assert before == {n: (smoke / "cache" / n / "stage.json").read_text() for n in reproduce.STAGES}
+
+    # another time window for Fig. 7: that stage, and only it, runs again
+    monkeypatch.setitem(reproduce.FIDELITIES["smoke"], "fig7", ["--start", "10", "--stop", "12"])
+    assert reproduce.main(["--fidelity", "smoke", "--out", str(smoke)]) == 0
+    log = capsys.readouterr().out
+    assert log.count("inputs unchanged: cached") == len(reproduce.STAGES) - 1
+    assert "[fig7] done" in log
+    with np.load(smoke / "cache/fig7/timeresponse.npz") as z:
+        assert z["t"][-1] == pytest.approx(12.0, abs=0.01)
+
+
+def test_only_runs_a_subset_and_the_report_says_what_is_missing(tmp_path):
+    assert reproduce.main(["--fidelity", "smoke", "--only", "fig7,fig6", "--out", str(tmp_path)]) == 0
+    assert sorted(p.name for p in (tmp_path / "cache").iterdir()) == ["fig6", "fig7"]
+    meta, rows = _claims(tmp_path)
+    assert sorted(meta["absent"]) == ["fig3", "fig4", "fig5", "lyapunov"] and rows == []
+    assert "--only fig3` makes it" in (tmp_path / "REPORT.md").read_text()
+
+
+@pytest.mark.parametrize("argv, name", [
+    (["--fidelity", "exact"], "--fidelity"),
+    (["--only", "fig9"], "--only"),
+    (["--only", ","], "--only"),
+    (["--threads", "-1"], "--threads"),
+    (["--set", "m_s=-5"], "m_s"),
+    (["--kinematics", "exact"], "--kinematics"),
+])
+def test_bad_input_names_the_option(argv, name, tmp_path):
+    with pytest.raises(ParameterError, match=re.escape(name)):
+        reproduce.main(argv + ["--out", str(tmp_path)])
+    assert not (tmp_path / "cache").exists()
