@@ -22,6 +22,7 @@ from __future__ import annotations
 import csv
 import hashlib
 import json
+import os
 import shutil
 import time
 from dataclasses import dataclass
@@ -30,6 +31,8 @@ from pathlib import Path
 import mujoco
 import numpy as np
 import scipy
+
+from analysis.response import strobe_period
 
 from . import bifurcate, cli, io, lyapunov, poincare, sweep, timeresponse
 from .errors import ParameterError
@@ -304,7 +307,7 @@ def alpha_claims(folder: Path) -> list[Claim]:
     """Section 4: the chaotic alpha ranges of Fig. 4, from the labels bifurcate --lyapunov computed
     (analysis.classify on the strobe points with lambda1)."""
     with np.load(folder / "bifurcation.npz") as z:
-        values, labels = z["values"], z["label"].astype(str)
+        values, labels, q = z["values"], z["label"].astype(str), z["q"]
     nonper = np.isin(labels, NONPERIODIC)
     ours_np, ours_ch = _bands(values, nonper), _bands(values, labels == "chaotic")
     vmin, vmax = float(values.min()), float(values.max())
@@ -327,7 +330,27 @@ def alpha_claims(folder: Path) -> list[Claim]:
         reading = (f"{frac:.0%} of the {int(inside.sum())} values in the paper's range are non-periodic; "
                    f"chaotic (lambda1 > 0) at {n_ch}" + (f", in {_fmt_bands(chaotic_in)} deg" if n_ch else ""))
         out.append(Claim("Fig. 4", claim, f"{lo:g}-{hi:g} deg", ours, diff, reading, status))
+    out.append(_simultaneity_claim(values, q))
     return out
+
+
+def _simultaneity_claim(values: np.ndarray, q: np.ndarray) -> Claim:
+    """Section 4: "the responses of sprung mass and unsprung masses become chaotic simultaneously":
+    per alpha, is each coordinate's strobe sequence periodic (period <= 16, each coordinate to 1 % of
+    its own amplitude), and do all seven agree?"""
+    ok = np.all(np.isfinite(q), axis=(1, 2))
+    periodic = np.array([[strobe_period(q[i, :, j], rtol=sweep.PERIOD_RTOL, max_period=16) > 0
+                          for j in range(q.shape[2])] for i in np.flatnonzero(ok)]).reshape(-1, q.shape[2])
+    agree = periodic.all(axis=1) | ~periodic.any(axis=1)
+    bad = values[ok][~agree]
+    n = int(ok.sum())
+    shown = ", ".join(f"{v:g}" for v in bad[:12]) + (", ..." if bad.size > 12 else "")
+    return Claim("Fig. 4", "body and wheels become chaotic simultaneously (all seven coordinates)",
+                 "simultaneously", f"all seven periodic or all non-periodic at {int(agree.sum())} of {n} values",
+                 f"{bad.size} values disagree", (f"disagreeing alpha [deg]: {shown}" if bad.size else
+                 "no alpha where some coordinates are periodic and others not") +
+                 f" (strobe period <= 16 to {sweep.PERIOD_RTOL:g} x each coordinate's amplitude)",
+                 "agrees" if agree.mean() >= 0.95 else "differs")
 
 
 def fig5_claim(folder: Path) -> Claim:
@@ -455,6 +478,7 @@ def claims_for(stage: str, folder: Path) -> list[Claim]:
 def write_report(out: Path, fidelity: str, records: dict, command: str, total_wall: float) -> dict:
     """REPORT.md, fig*.png and claims.json in out, from the stages cached there."""
     out = Path(out)
+    docs = Path(os.path.relpath(ROOT / "docs", out.resolve())).as_posix()  # links work from out
     claims, sections, stage_rows, absent = [], [], [], []
     for name in REPORT_ORDER:
         st, folder = STAGES[name], out / "cache" / name
@@ -512,23 +536,23 @@ def write_report(out: Path, fidelity: str, records: dict, command: str, total_wa
         "## Modelling and method decisions that could explain differences",
         "",
         "- The equations are SPEC's corrected ones: the printed paper has typos (signs, a missing factor) "
-        "resolved as in [docs/model.md](../docs/model.md#typos-of-the-printed-paper-and-how-they-are-resolved); "
+        f"resolved as in [docs/model.md]({docs}/model.md#typos-of-the-printed-paper-and-how-they-are-resolved); "
         "the paper's small-angle corner kinematics is used (`--kinematics rigid` shows what it changes: 3 % in "
         "roll at A = 6 cm).",
         "- Integrator: fixed-step RK4 with a whole number of steps per forcing period (128 by default, 1 ms "
         "in sweeps), against the paper's MATLAB Runge-Kutta with absolute tolerance 1e-6. Chaotic trajectories "
         "are not reproducible point by point between integrators: alpha bands, attractor shapes and exponents "
-        "are, single points of a chaotic run are not ([docs/model.md](../docs/model.md#numerics)).",
+        f"are, single points of a chaotic run are not ([docs/model.md]({docs}/model.md#numerics)).",
         "- Jumps and regions of Fig. 3 are found by fixed rules (a step of 20 % of the amplitude and 5 times its "
         "neighbours; a region = at least two steps without period 1), where the paper reads its plot by eye; "
-        "the paper's Fig. 3 itself is not in the text we have ([docs/sweep.md](../docs/sweep.md)).",
+        f"the paper's Fig. 3 itself is not in the text we have ([docs/sweep.md]({docs}/sweep.md)).",
         "- Chaos in Fig. 4 is read from a label per alpha (lambda1 with its standard error and the "
         "strobe points' structure), where the paper reads the scatter; quasi-periodic (torus) motion also "
-        "scatters and counts as non-periodic here ([docs/lyapunov.md](../docs/lyapunov.md)).",
+        f"scatters and counts as non-periodic here ([docs/lyapunov.md]({docs}/lyapunov.md)).",
         "- The paper's seven Wolf exponents range from 0.001 to 0.501 bits/s, although all signals of one "
         "attractor have the same largest exponent; ours come from Wolf's algorithm with our embedding "
         "(6 dimensions, delay T/4) and the system exponent from Benettin's method, which the Wolf values "
-        "should approach ([docs/lyapunov.md](../docs/lyapunov.md)).",
+        f"should approach ([docs/lyapunov.md]({docs}/lyapunov.md)).",
         "",
         "## Stages",
         "",

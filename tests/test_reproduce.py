@@ -13,7 +13,7 @@ from fullcar_mj.errors import ParameterError
 from fullcar_mj.lyapunov import PAPER_WOLF_BITS
 from fullcar_mj.params import COORDINATES
 
-N_CLAIMS = len(sweep.PAPER_FEATURES) + len(reproduce.PAPER_ALPHA_BANDS) + 1 + 1 + len(COORDINATES)
+N_CLAIMS = len(sweep.PAPER_FEATURES) + len(reproduce.PAPER_ALPHA_BANDS) + 1 + 1 + 1 + len(COORDINATES)
 
 
 @pytest.fixture(scope="module")
