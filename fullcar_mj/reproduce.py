@@ -494,7 +494,9 @@ def write_report(out: Path, fidelity: str, records: dict, command: str, total_wa
                         f"*Here:* {_our_figure_note(name, folder)}\n")
         stage_rows.append([name, f"`{rec['command']}`", f"{rec['wall_s']:.1f}", "cached" if rec["cached"] else "ran"])
     counts = {k: sum(c.status == k for c in claims) for k in ("agrees", "close", "differs", "missing", "outside")}
-    summary = ", ".join(f"{v} {k}" for k, v in counts.items() if v)
+    verbs = {"agrees": "agree", "close": "close", "differs": "differ", "missing": "missing",
+             "outside": "not computed"}
+    summary = ", ".join(f"{v} {verbs[k]}" for k, v in counts.items() if v)
     meta = io.metadata(command=command, job="reproduce", fidelity=fidelity, fidelity_note=FIDELITY_NOTES[fidelity],
                        stages={k: dict(command=v["command"], wall_s=v["wall_s"], cached=v["cached"],
                                        fingerprint=v["fingerprint"]) for k, v in records.items()},
@@ -507,8 +509,8 @@ def write_report(out: Path, fidelity: str, records: dict, command: str, total_wa
         "",
         f"Written by `{command}` on {meta['created']} (git {v['git_commit']}, mujoco {v['mujoco']}, numpy "
         f"{v['numpy']}, scipy {v['scipy']}, Python {v['python']}). Fidelity `{fidelity}`: "
-        f"{FIDELITY_NOTES[fidelity]}. The stages took {stage_wall:.0f} s of computation when they ran; this run "
-        f"took {total_wall:.0f} s (cached stages are not rerun). Every value in the claim table is read from "
+        f"{FIDELITY_NOTES[fidelity]}. The stages took {stage_wall:.0f} s ({stage_wall / 60:.1f} min) when they "
+        f"ran; this command took {total_wall:.0f} s, as cached stages are not rerun. Every value in the claim table is read from "
         "the stage outputs in `cache/`; `claims.json` holds the table with all metadata, and every PNG carries "
         "its own in its Description chunk.",
         "",
@@ -517,8 +519,9 @@ def write_report(out: Path, fidelity: str, records: dict, command: str, total_wa
         "",
         "Status: *agrees*: a jump within 0.15 Hz, a region whose ends are within 0.15 Hz, an alpha band whose "
         f"ends are within {2 * BAND_GAP_DEG:g} deg, a Wolf exponent within 3 standard errors or 0.05 bits/s; "
-        "*close*: found, but weaker (a step between 5 % and 20 %) or farther; *differs*: the opposite "
-        "finding; *missing*: not found; *outside*: not computed at this fidelity.",
+        "*close*: found, but weaker (a step between 5 % and 20 %) or farther; *differs*: a value outside "
+        "those margins, or the opposite finding; *missing*: not found; *outside*: not computed at this "
+        "fidelity.",
         "",
         "## Figures",
         "",

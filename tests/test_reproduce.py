@@ -120,3 +120,22 @@ def test_bad_input_names_the_option(argv, name, tmp_path):
     with pytest.raises(ParameterError, match=re.escape(name)):
         reproduce.main(argv + ["--out", str(tmp_path)])
     assert not (tmp_path / "cache").exists()
+
+
+def test_an_interrupted_sweep_stage_resumes_bit_for_bit(smoke, tmp_path, capsys):
+    """A fig3 stage that stopped part-way (status 'started' and a checkpoint) continues with --resume
+    and ends with the same response as the uninterrupted run."""
+    stage, folder = reproduce.STAGES["fig3"], tmp_path / "cache" / "fig3"
+    argv = reproduce.stage_argv("fig3", "smoke", [])
+    fp = reproduce.fingerprint(stage, argv, str(reproduce.MODEL_PATH))
+    folder.mkdir(parents=True)
+    (folder / "stage.json").write_text(json.dumps({"status": "started", "fingerprint": fp}))
+    assert sweep.main(argv + ["--out", str(folder), "--stop-after", "20", "--checkpoint-every", "5"]) == 0
+    capsys.readouterr()
+    assert reproduce.main(["--fidelity", "smoke", "--only", "fig3", "--out", str(tmp_path)]) == 0
+    assert "--resume" in capsys.readouterr().out
+    with np.load(folder / "sweep.npz") as a, np.load(smoke / "cache/fig3/sweep.npz") as b:
+        ma, mb = json.loads(str(a["meta"])), json.loads(str(b["meta"]))
+        assert ma["complete"] and ma["done"] == mb["done"] == ma["n_steps"] > 20
+        for k in sweep.SweepResult.ARRAYS:
+            np.testing.assert_array_equal(a[k], b[k], err_msg=k)
