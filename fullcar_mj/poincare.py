@@ -183,7 +183,7 @@ def main(argv: list[str] | None = None) -> int:
     finally:
         bar.close()
     wall = time.perf_counter() - t0
-    meta = io.metadata(job="poincare", section=desc, n_points=int(len(t)), points=points,
+    meta = io.metadata(command=io.command_line("fullcar_mj.poincare", argv), job="poincare", section=desc, n_points=int(len(t)), points=points,
                        transient_periods=transient, initial_state="zero", steps_per_period=spp,
                        kinematics=args.kinematics, params=params.asdict(), road=road.asdict(),
                        state_order=list(COORDINATES), units=UNITS, wall_s=round(wall, 3))

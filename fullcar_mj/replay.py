@@ -69,7 +69,7 @@ def main(argv: list[str] | None = None) -> int:
     t0 = time.perf_counter()
     traj = simulate(params, road, duration=duration, kinematics=args.kinematics,
                     steps_per_period=steps_per_period, record_every=every)
-    meta = io.metadata(job="replay", duration_s=float(traj.t[-1]), record_every=every, initial_state="zero",
+    meta = io.metadata(command=io.command_line("fullcar_mj.replay", argv), job="replay", duration_s=float(traj.t[-1]), record_every=every, initial_state="zero",
                        steps_per_period=int(round(road.period / traj.timestep)), timestep=traj.timestep,
                        kinematics=args.kinematics, params=params.asdict(), road=road.asdict(),
                        state_order=list(COORDINATES), units=UNITS)

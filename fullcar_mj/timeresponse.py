@@ -107,7 +107,7 @@ def main(argv: list[str] | None = None) -> int:
     traj = window(params, road, start, stop, kinematics=args.kinematics, steps_per_period=steps_per_period)
     wall = time.perf_counter() - t0
     spp = int(round(road.period / traj.timestep))
-    meta = io.metadata(job="timeresponse", window_s=[float(traj.t[0]), float(traj.t[-1])], coords=coords,
+    meta = io.metadata(command=io.command_line("fullcar_mj.timeresponse", argv), job="timeresponse", window_s=[float(traj.t[0]), float(traj.t[-1])], coords=coords,
                        road_panel=bool(args.road), initial_state="zero at t = 0", steps_per_period=spp,
                        timestep=traj.timestep, kinematics=args.kinematics, params=params.asdict(),
                        road=road.asdict(), state_order=list(COORDINATES), units=UNITS, wall_s=round(wall, 3))

@@ -139,3 +139,18 @@ def test_an_interrupted_sweep_stage_resumes_bit_for_bit(smoke, tmp_path, capsys)
         assert ma["complete"] and ma["done"] == mb["done"] == ma["n_steps"] > 20
         for k in sweep.SweepResult.ARRAYS:
             np.testing.assert_array_equal(a[k], b[k], err_msg=k)
+
+
+def test_every_stage_output_names_the_command_that_made_it(smoke):
+    data = {"fig3": "sweep.npz", "fig4": "bifurcation.npz", "fig5": "lyapunov_alpha.npz",
+            "fig6": "poincare.npz", "fig7": "timeresponse.npz"}
+    for name in reproduce.STAGES:
+        folder = smoke / "cache" / name
+        record = json.loads((folder / "stage.json").read_text())
+        if name == "lyapunov":
+            meta = json.loads((folder / "lyapunov.json").read_text())["meta"]
+        else:
+            with np.load(folder / data[name]) as z:
+                meta = json.loads(str(z["meta"]))
+        assert meta["command"] == record["command"], name
+        assert record["command"].startswith("python -m fullcar_mj.") and "--out" in record["command"]
