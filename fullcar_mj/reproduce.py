@@ -137,6 +137,11 @@ BAND_GAP_DEG = 5.0
 #: the paper's band and ours are compared when they overlap within this margin [deg]
 BAND_MARGIN_DEG = 10.0
 NONPERIODIC = ("chaotic", "quasi-periodic")
+#: recurrence test of each coordinate for the simultaneity claim: analysis.classify's defaults (a
+#: looser 1e-2 takes thin tori near a 1:15 resonance for period 15 in some coordinates only)
+SIMULTANEITY_RTOL, SIMULTANEITY_MAX_PERIOD = 1e-3, 16
+#: the claim holds when this share of the alpha values has all coordinates periodic or none
+SIMULTANEITY_SHARE = 0.95
 
 
 # ------------------------------------------------------------------------------------------------
@@ -336,10 +341,10 @@ def alpha_claims(folder: Path) -> list[Claim]:
 
 def _simultaneity_claim(values: np.ndarray, q: np.ndarray) -> Claim:
     """Section 4: "the responses of sprung mass and unsprung masses become chaotic simultaneously":
-    per alpha, is each coordinate's strobe sequence periodic (period <= 16, each coordinate to 1 % of
-    its own amplitude), and do all seven agree?"""
+    per alpha, is each coordinate's strobe sequence periodic (period <= 16, to 0.1 % of its own
+    amplitude), and do all seven agree?"""
     ok = np.all(np.isfinite(q), axis=(1, 2))
-    periodic = np.array([[strobe_period(q[i, :, j], rtol=sweep.PERIOD_RTOL, max_period=16) > 0
+    periodic = np.array([[strobe_period(q[i, :, j], rtol=SIMULTANEITY_RTOL, max_period=SIMULTANEITY_MAX_PERIOD) > 0
                           for j in range(q.shape[2])] for i in np.flatnonzero(ok)]).reshape(-1, q.shape[2])
     agree = periodic.all(axis=1) | ~periodic.any(axis=1)
     bad = values[ok][~agree]
@@ -349,8 +354,8 @@ def _simultaneity_claim(values: np.ndarray, q: np.ndarray) -> Claim:
                  "simultaneously", f"all seven periodic or all non-periodic at {int(agree.sum())} of {n} values",
                  f"{bad.size} values disagree", (f"disagreeing alpha [deg]: {shown}" if bad.size else
                  "no alpha where some coordinates are periodic and others not") +
-                 f" (strobe period <= 16 to {sweep.PERIOD_RTOL:g} x each coordinate's amplitude)",
-                 "agrees" if agree.mean() >= 0.95 else "differs")
+                 f" (strobe period <= {SIMULTANEITY_MAX_PERIOD} to {SIMULTANEITY_RTOL:g} x each coordinate's "
+                 "amplitude)", "agrees" if agree.mean() >= SIMULTANEITY_SHARE else "differs")
 
 
 def fig5_claim(folder: Path) -> Claim:

@@ -154,3 +154,19 @@ def test_every_stage_output_names_the_command_that_made_it(smoke):
                 meta = json.loads(str(z["meta"]))
         assert meta["command"] == record["command"], name
         assert record["command"].startswith("python -m fullcar_mj.") and "--out" in record["command"]
+
+
+def test_simultaneity_counts_alpha_where_coordinates_disagree():
+    """All seven coordinates periodic (period 3), all irregular, and one irregular among periodic
+    ones: only the last alpha disagrees."""
+    rng = np.random.default_rng(1)
+    k = np.arange(100)
+    q = np.empty((3, 100, 7))
+    q[0] = np.cos(2 * np.pi * k / 3)[:, None] * np.arange(1, 8)
+    q[1] = rng.normal(size=(100, 7))
+    q[2] = q[0]
+    q[2, :, 4] = rng.normal(size=100)
+    c = reproduce._simultaneity_claim(np.array([10.0, 20.0, 30.0]), q)
+    assert c.ours.startswith("all seven periodic or all non-periodic at 2 of 3 values")
+    assert c.difference == "1 values disagree" and "alpha [deg]: 30 " in c.reading
+    assert c.status == "differs"
