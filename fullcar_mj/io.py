@@ -47,11 +47,16 @@ def command_line(module: str, argv: list[str] | None = None) -> str:
     return shlex.join(["python", "-m", module, *(sys.argv[1:] if argv is None else argv)])
 
 
+def timestamp() -> str:
+    """Now, UTC, to the second (ISO 8601): the "created" time of every output."""
+    return datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")
+
+
 def metadata(command: str | None = None, **fields) -> dict:
     """Metadata for an output file: the given fields plus command line, time and versions."""
     return {
         "command": command or shlex.join([Path(sys.executable).name, *sys.orig_argv[1:]]),
-        "created": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
+        "created": timestamp(),
         "versions": versions(),
         **fields,
     }
@@ -91,6 +96,10 @@ def _atomic(path: Path, write) -> Path:
 def save_npz(path, meta: dict, **arrays) -> Path:
     """np.savez to path atomically, with meta stored as a JSON string under 'meta'."""
     return _atomic(path, lambda f: np.savez(f, meta=np.array(to_json(meta)), **arrays))
+
+
+def save_bytes(path, data: bytes) -> Path:
+    return _atomic(path, lambda f: f.write(data))
 
 
 def save_json(path, obj: dict) -> Path:

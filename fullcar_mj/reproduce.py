@@ -19,13 +19,14 @@ stage outputs. An interrupted run keeps the finished stages; an interrupted fig3
 
 from __future__ import annotations
 
+import argparse
 import csv
+import dataclasses
 import hashlib
 import json
 import os
 import shutil
 import time
-from dataclasses import dataclass
 from pathlib import Path
 
 import mujoco
@@ -42,7 +43,7 @@ DEFAULT_OUT = Path("report")
 ROOT = Path(__file__).resolve().parent.parent
 
 
-@dataclass(frozen=True)
+@dataclasses.dataclass(frozen=True)
 class Stage:
     name: str
     title: str
@@ -173,14 +174,23 @@ def stage_argv(stage: str, fidelity: str, common: list[str]) -> list[str]:
     return list(FIDELITIES[fidelity][stage]) + common
 
 
+def cached(stage: Stage, fp: dict, folder: Path) -> dict | None:
+    """The stage's stage.json record if it finished with inputs fp and its outputs are there."""
+    old = _read_json(folder / "stage.json")
+    if old and old.get("status") == "done" and old.get("fingerprint") == fp and \
+            all((folder / o).is_file() for o in stage.outputs):
+        return {**old, "cached": True}
+    return None
+
+
 def run_stage(stage: Stage, argv: list[str], threads: list[str], fp: dict, folder: Path) -> dict:
     """Run one stage unless its cache (fingerprint fp) is valid; returns its stage.json record."""
     record_path = folder / "stage.json"
+    hit = cached(stage, fp, folder)
+    if hit is not None:
+        print(f"[{stage.name}] inputs unchanged: cached ({hit['wall_s']:.1f} s when it ran)", flush=True)
+        return hit
     old = _read_json(record_path)
-    if old and old.get("status") == "done" and old.get("fingerprint") == fp and \
-            all((folder / o).is_file() for o in stage.outputs):
-        print(f"[{stage.name}] inputs unchanged: cached ({old['wall_s']:.1f} s when it ran)", flush=True)
-        return {**old, "cached": True}
     extra = []
     if stage.name == "fig3" and old and old.get("status") == "started" and old.get("fingerprint") == fp \
             and (folder / sweep.CHECKPOINT).is_file():
@@ -188,7 +198,7 @@ def run_stage(stage: Stage, argv: list[str], threads: list[str], fp: dict, folde
     elif folder.exists():
         shutil.rmtree(folder)  # stale outputs of other inputs must not be mistaken for this run's
     job_argv = argv + threads + ["--out", str(folder)] + extra
-    command = io.command_line(f"fullcar_mj.{stage.main.__module__.rsplit('.', 1)[1]}", job_argv)
+    command = io.command_line(stage.main.__module__, job_argv)
     print(f"[{stage.name}] {stage.title}: {command}", flush=True)
     io.save_json(record_path, dict(status="started", fingerprint=fp, command=command))
     t0 = time.perf_counter()
@@ -202,7 +212,7 @@ def run_stage(stage: Stage, argv: list[str], threads: list[str], fp: dict, folde
     if extra:  # a resumed sweep: its own wall time adds up the interrupted parts
         wall = float(_npz_meta(folder / "sweep.npz").get("wall_s", wall))
     record = dict(status="done", fingerprint=fp, command=command, wall_s=round(wall, 3),
-                  finished=io.metadata(command=command)["created"])
+                  finished=io.timestamp())
     io.save_json(record_path, record)
     print(f"[{stage.name}] done in {wall:.1f} s", flush=True)
     return {**record, "cached": False}
@@ -217,7 +227,7 @@ def _npz_meta(path: Path) -> dict:
 # claims: the paper's quantitative statements against the stage outputs
 
 
-@dataclass
+@dataclasses.dataclass
 class Claim:
     figure: str
     claim: str
@@ -228,10 +238,10 @@ class Claim:
     status: str  #: agrees, close, differs, missing (a paper feature not found), outside (not computed)
 
     def row(self) -> list[str]:
-        return [self.figure, self.claim, self.paper, self.ours, self.difference, self.reading, self.status]
+        return list(dataclasses.astuple(self))
 
 
-CLAIM_HEADER = ["figure", "claim", "paper", "ours", "difference", "reading", "status"]
+CLAIM_HEADER = [f.name for f in dataclasses.fields(Claim)]
 
 
 def _read_csv(path: Path) -> list[dict]:
@@ -464,8 +474,7 @@ def _our_figure_note(name: str, folder: Path) -> str:
 
 
 def _copy(src: Path, dst: Path) -> Path:
-    data = Path(src).read_bytes()
-    return io._atomic(dst, lambda f: f.write(data))
+    return io.save_bytes(dst, Path(src).read_bytes())
 
 
 def claims_for(stage: str, folder: Path) -> list[Claim]:
@@ -567,7 +576,7 @@ def write_report(out: Path, fidelity: str, records: dict, command: str, total_wa
         _md_table(["stage", "command", "wall [s]", "this run"], stage_rows),
         "",
     ])
-    io._atomic(out / "REPORT.md", lambda f: f.write(text.encode()))
+    io.save_bytes(out / "REPORT.md", text.encode())
     return meta
 
 
@@ -600,7 +609,7 @@ def main(argv: list[str] | None = None) -> int:
         raise ParameterError("--only", args.only, "a comma-separated list of " + ", ".join(REPORT_ORDER))
     cli.parse_int("--threads", args.threads, 0)
     # validate the model options once, here, with their own names (every stage would reject them later)
-    cli.model_from_args(argparse_namespace(args))
+    cli.model_from_args(_model_namespace(args))
     common = [x for s in args.set for x in ("--set", s)]
     if args.kinematics != "paper":
         common += ["--kinematics", args.kinematics]
@@ -618,18 +627,16 @@ def main(argv: list[str] | None = None) -> int:
         if name in only:
             records[name] = run_stage(STAGES[name], argvs[name], ["--threads", args.threads], fps[name], folder)
         else:  # not asked for: in the report if its cache is valid for these inputs
-            old = _read_json(folder / "stage.json")
-            if old and old.get("status") == "done" and old.get("fingerprint") == fps[name]:
-                records[name] = {**old, "cached": True}
+            hit = cached(STAGES[name], fps[name], folder)
+            if hit is not None:
+                records[name] = hit
     meta = write_report(out, args.fidelity, records, command, time.perf_counter() - t0)
     print(f"wrote {out / 'REPORT.md'} ({meta['counts']}; {time.perf_counter() - t0:.1f} s)")
     return 0
 
 
-def argparse_namespace(args):
+def _model_namespace(args) -> argparse.Namespace:
     """The model options of args in the shape cli.model_from_args expects."""
-    import argparse
-
     return argparse.Namespace(set=args.set, kinematics=args.kinematics, model=args.model,
                               A=None, f=None, alpha=None, beta=None)
 

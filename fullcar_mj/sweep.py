@@ -494,7 +494,7 @@ def _csv(rows: list[list], header: list[str]) -> bytes:
 
 
 def _save_csv(path: Path, rows, header) -> Path:
-    return io._atomic(path, lambda f: f.write(_csv(rows, header)))
+    return io.save_bytes(path, _csv(rows, header))
 
 
 def jump_rows(res: SweepResult) -> list[list]:
