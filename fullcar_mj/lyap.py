@@ -32,7 +32,7 @@ from . import callback, ode
 from .errors import DivergenceError, ParameterError
 from .model import public_from_qpos, qpos_from_public, timestep_for
 from .params import Params, Road
-from .simulation import _BAD, batch_of
+from .simulation import batch_of, diverged, warning_counts
 
 __all__ = ["PeriodMap", "MujocoTangent", "OdeTangent", "period_map", "tangent_map", "ode_tangent_map",
            "lambda1", "lambda1_many", "spectrum", "ManyResult", "FD_EPS", "FD_SCALE"]
@@ -96,10 +96,12 @@ class _Systems:
         self.qpos[ids] = qpos_from_public(X[:, :7])
         self.qvel[ids] = qpos_from_public(X[:, 7:])
         self.time[ids] = t
-        before = b.warning[ids][:, _BAD, 0].copy()
+        before = warning_counts(b)
         b.step(ids=ids, nstep=self.steps_per_period)
         out = np.concatenate([public_from_qpos(self.qpos[ids]), public_from_qpos(self.qvel[ids])], axis=1)
-        bad = np.any(b.warning[ids][:, _BAD, 0] > before, axis=1) | ~np.all(np.isfinite(out), axis=1)
+        rows = ids // self.copies
+        bad = diverged(b, before, ids, t_end=t + self.steps_per_period * self.timesteps[rows],
+                       timestep=self.timesteps[rows])
         return out, bad
 
 

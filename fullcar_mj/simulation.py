@@ -19,8 +19,10 @@ from .model import (PUBLIC_OF_QPOS, base_model, build_model, model_fields,
                     public_from_qpos, qpos_from_public, set_field, timestep_for)
 from .params import Params, Road
 
-_BAD = [int(mujoco.mjtWarning.mjWARN_BADQACC), int(mujoco.mjtWarning.mjWARN_BADQPOS),
-        int(mujoco.mjtWarning.mjWARN_BADQVEL)]
+#: MuJoCo's warnings on which it stops (or resets) a simulation: a bad position, velocity or
+#: acceleration at some DOF
+BAD_WARNINGS = [int(mujoco.mjtWarning.mjWARN_BADQACC), int(mujoco.mjtWarning.mjWARN_BADQPOS),
+                int(mujoco.mjtWarning.mjWARN_BADQVEL)]
 _TIME = mujoco.mjtState.mjSTATE_TIME
 _BLOCK_STEPS = 20_000  # rollout block: bounds memory of long runs
 # fields of model_fields that mj_setConst reads (masses and the body tree geometry)
@@ -60,9 +62,27 @@ def _initial(q0, qdot0, n: int = 1) -> tuple[np.ndarray, np.ndarray]:
     return out[0], out[1]
 
 
-def _bad(warning: np.ndarray, before: np.ndarray) -> np.ndarray:
-    """Simulations whose bad-qacc/qpos/qvel warning counters rose (MuJoCo reset them)."""
-    return np.any(warning[:, _BAD, 0] > before[:, _BAD, 0], axis=1)
+def warning_counts(b: mujoco.batch.Batch) -> np.ndarray:
+    """(n, 3) counters of the bad-qacc/qpos/qvel warnings of every simulation of a batch.
+
+    Batch.warning[i, kind] is MuJoCo's mjWarningStat (last info, number): the first column is the
+    index of the last offending DOF (0 for heave), only the second one counts."""
+    return np.array(b.warning[:, BAD_WARNINGS, 1])
+
+
+def diverged(b: mujoco.batch.Batch, before: np.ndarray, ids=None, *, t_end=None, timestep=None) -> np.ndarray:
+    """Which simulations (rows `ids`, default all) diverged since `before` = warning_counts(b):
+    a bad-state warning was counted, the state is non-finite, or (given t_end, the time every row
+    must have reached, and the rows' timestep) the clock stopped short: MuJoCo stops stepping a
+    simulation once it has flagged it, so its frozen state must never pass for a result."""
+    ids = np.arange(b.warning.shape[0]) if ids is None else np.asarray(ids)
+    bad = np.any(warning_counts(b)[ids] > before[ids], axis=1)
+    qpos, qvel = b.bind("qpos")[ids], b.bind("qvel")[ids]
+    bad |= ~(np.all(np.isfinite(qpos), axis=1) & np.all(np.isfinite(qvel), axis=1))
+    if t_end is not None:
+        time = b.bind("time")[ids]
+        bad |= ~(np.abs(time - t_end) <= 0.5 * np.asarray(timestep))
+    return bad
 
 
 def _describe(params: Params, road: Road) -> dict:
@@ -132,11 +152,12 @@ def simulate(params: Params | None = None, road: Road | None = None, *, duration
     with callback.installed():
         while done < nstep:
             block = min(_BLOCK_STEPS - _BLOCK_STEPS % record_every, nstep - done)
-            before = b.warning.copy()
+            before = warning_counts(b)
             rec = b.rollout(block, record=(_TIME, "qpos", "qvel"))
             t, qp, qv = rec[_TIME][0, :, 0], rec["qpos"][0], rec["qvel"][0]
             finite = np.all(np.isfinite(qp), axis=1) & np.all(np.isfinite(qv), axis=1)
-            if _bad(b.warning, before)[0] or not finite.all():
+            t_end = t0 + (done + block) * dt
+            if diverged(b, before, t_end=t_end, timestep=dt)[0] or not finite.all():
                 k = int(np.argmin(finite)) if not finite.all() else block - 1
                 raise DivergenceError(
                     f"simulation diverged near t = {t[k]:.6g} s (MuJoCo bad-state warning or "
@@ -193,6 +214,7 @@ def strobe(params: Sequence[Params] | Params, roads: Sequence[Road] | Road, *, p
     spp = steps_per_period
     dts = [timestep_for(p, r, spp) for p, r in zip(ps, rs)]
     spp_eff = int(round(rs[0].period / dts[0]))
+    periods_of = np.array([r.period for r in rs])
 
     b = batch_of(list(zip(ps, rs, ks, dts)), threads=threads, model_path=model_path)
     qpos0, qvel0 = _initial(q0, qdot0, n)
@@ -202,19 +224,19 @@ def strobe(params: Sequence[Params] | Params, roads: Sequence[Road] | Road, *, p
     q_out = np.full((n, keep, 7), np.nan)
     v_out = np.full((n, keep, 7), np.nan)
     t_out = np.full((n, keep), np.nan)
-    diverged = np.zeros(n, bool)
+    failed = np.zeros(n, bool)
     reasons = [""] * n
     active = np.arange(n)
     with callback.installed():
         for period in range(periods):
             if active.size == 0:
                 break
-            before = b.warning.copy()
+            before = warning_counts(b)
             b.step(ids=None if active.size == n else active, nstep=spp_eff)
-            bad = _bad(b.warning, before)[active]
-            bad |= ~(np.all(np.isfinite(qpos[active]), axis=1) & np.all(np.isfinite(qvel[active]), axis=1))
+            bad = diverged(b, before, active, t_end=(period + 1) * periods_of[active],
+                           timestep=np.asarray(dts)[active])
             for i in active[bad]:
-                diverged[i] = True
+                failed[i] = True
                 reasons[i] = (f"diverged in forcing period {period + 1} (t <= {(period + 1) * rs[i].period:.6g} s): "
                               f"{_describe(ps[i], rs[i])}")
             active = active[~bad]
@@ -226,7 +248,7 @@ def strobe(params: Sequence[Params] | Params, roads: Sequence[Road] | Road, *, p
             if progress is not None:
                 progress(period + 1)
     return StrobeResult(q=public_from_qpos(q_out), qdot=public_from_qpos(v_out), t=t_out,
-                        diverged=diverged, reasons=tuple(reasons))
+                        diverged=failed, reasons=tuple(reasons))
 
 
 

@@ -35,6 +35,7 @@ from .errors import DivergenceError, ParameterError
 from .model import (MAX_OMEGA_DT, MIN_STEPS_PER_PERIOD, base_model, max_frequency, model_fields,
                     public_from_qpos, qpos_from_public, set_field)
 from .params import COORDINATES, MODEL_PATH, UNITS, Params, Road
+from .simulation import diverged, warning_counts
 
 DEFAULT_OUT = Path("results/sweep")
 DIRECTIONS = ("up", "down")
@@ -91,8 +92,6 @@ PAPER_FEATURES = (
 FIG3_COORDINATES = ("z_s", "phi", "theta", "z_fl")
 
 _ROAD_SLOT_F, _ROAD_SLOT_PSI0 = 1, 4  # offsets in the "road" numeric [A f alpha beta psi0]
-_BAD = [int(mujoco.mjtWarning.mjWARN_BADQACC), int(mujoco.mjtWarning.mjWARN_BADQPOS),
-        int(mujoco.mjtWarning.mjWARN_BADQVEL)]
 CHECKPOINT = "checkpoint.npz"
 #: default checkpoint block: dwells of about this many simulation steps (~1 min at 150 k steps/s)
 CHECKPOINT_STEPS = 10_000_000
@@ -381,14 +380,14 @@ def run_sweep(settings: SweepSettings, *, threads: int = 2, resume: dict | None 
             timestep[d] = dtk[d]
         b.set_const()
         time_[:] = 0.0
-        before = b.warning.copy()
+        before = warning_counts(b)
         b.step(nstep=first)
         if progress is not None:
             progress(2 * first)
         rec = b.rollout(half, record=("qpos",))["qpos"]
         if progress is not None:
             progress(2 * half)
-        bad = np.any(b.warning[:, _BAD, 0] > before[:, _BAD, 0], axis=1)
+        bad = diverged(b, before, t_end=N * dtk, timestep=dtk)
         bad |= ~np.all(np.isfinite(rec), axis=(1, 2))
         if bad.any():
             d = int(np.argmax(bad))
