@@ -7,7 +7,7 @@ STAMP := $(VENV)/.installed-stamp
 .PHONY: setup demo test test-slow test-all bench reproduce reproduce-paper clean
 
 # (re)install when the package definition or the compiled callback changes
-$(STAMP): pyproject.toml setup.py fullcar_mj/csrc/passive.c
+$(STAMP): pyproject.toml setup.py fullcar_mj/engine/csrc/passive.c
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --disable-pip-version-check -e '.[test]'
 	touch $@
@@ -37,4 +37,4 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_core.py
 
 clean:
-	rm -rf $(VENV) build *.egg-info fullcar_mj/_passive*.so
+	rm -rf $(VENV) build *.egg-info fullcar_mj/engine/_passive*.so

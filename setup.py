@@ -24,8 +24,8 @@ if not libs:
     raise RuntimeError(f"no libmujoco.so.* in {mujoco_dir}")
 
 passive = Extension(
-    "fullcar_mj._passive",
-    sources=["fullcar_mj/csrc/passive.c"],
+    "fullcar_mj.engine._passive",
+    sources=["fullcar_mj/engine/csrc/passive.c"],
     include_dirs=[os.path.join(mujoco_dir, "include")],
     extra_compile_args=["-O2", "-std=c11", "-Wall", "-Wextra", "-Werror"],
     # libmujoco is already loaded by `import mujoco` when the library is opened; the soname link

@@ -41,9 +41,18 @@ import numpy as np
 from scipy.spatial import cKDTree
 from scipy.spatial.distance import pdist
 
-__all__ = ["LABELS", "Classification", "classify", "correlation_dimension", "stretching_rate"]
+from .periodicity import recurrence_period
+from .validate import ParameterError, integer
+
+__all__ = ["LABELS", "Classification", "classify", "correlation_dimension", "stretching_rate",
+           "PERIOD_TOL", "MAX_PERIOD"]
 
 LABELS = ("periodic", "quasi-periodic", "chaotic", "divergent")
+
+#: default recurrence tolerance of the periodicity test, relative to the attractor scale
+PERIOD_TOL = 1e-3
+#: default largest period tested [forcing cycles]
+MAX_PERIOD = 16
 
 #: minimum number of strobe points for the structure measures
 MIN_STRUCTURE_POINTS = 50
@@ -66,7 +75,7 @@ class Classification:
     period : int or None
         Period in forcing cycles for ``'periodic'`` (None if periodicity is
         inferred from ``lambda1 < 0`` only); None otherwise.
-    reason : str
+    evidence : str
         Human-readable justification, including whether ``lambda1`` was used.
     used_lambda : bool
         Whether ``lambda1`` entered the decision.
@@ -85,7 +94,7 @@ class Classification:
 
     label: str
     period: Optional[int]
-    reason: str
+    evidence: str
     used_lambda: bool = False
     lambda1: Optional[float] = None
     lambda1_err: Optional[float] = None
@@ -159,8 +168,8 @@ def classify(
     lambda1: Optional[float] = None,
     lambda1_err: Optional[float] = None,
     *,
-    max_period: int = 16,
-    tol: float = 1e-3,
+    max_period: int = MAX_PERIOD,
+    tol: float = PERIOD_TOL,
     lambda_tol: float = 1e-3,
     scale: Optional[float] = None,
 ) -> Classification:
@@ -196,20 +205,18 @@ def classify(
     if X.ndim == 1:
         X = X[:, None]
     if X.ndim != 2 or X.shape[0] < 4 or X.shape[1] < 1:
-        raise ValueError(f"strobe must be an array of shape (N, d) with N >= 4 points, got shape "
-                         f"{np.shape(strobe)}")
-    if isinstance(max_period, bool) or not isinstance(max_period, (int, np.integer)) or max_period < 1:
-        raise ValueError(f"max_period must be an integer >= 1, got {max_period!r}")
+        raise ParameterError("strobe", np.shape(strobe), "an array of shape (N, d) with N >= 4 points")
+    max_period = integer("max_period", max_period, 1)
     if not (np.isfinite(tol) and tol > 0):
-        raise ValueError(f"tol must be a finite number > 0, got {tol!r}")
+        raise ParameterError("tol", tol, "a finite number > 0")
     if not (np.isfinite(lambda_tol) and lambda_tol >= 0):
-        raise ValueError(f"lambda_tol must be a finite number >= 0, got {lambda_tol!r}")
+        raise ParameterError("lambda_tol", lambda_tol, "a finite number >= 0")
     if lambda1 is not None:
         lambda1 = float(lambda1)
     if lambda1_err is not None:
         lambda1_err = float(lambda1_err)
         if not lambda1_err >= 0:
-            raise ValueError(f"lambda1_err must be >= 0, got {lambda1_err}")
+            raise ParameterError("lambda1_err", lambda1_err, ">= 0")
     common = dict(lambda1=lambda1, lambda1_err=lambda1_err)
 
     # ---- divergent -------------------------------------------------------
@@ -223,7 +230,7 @@ def classify(
         if lambda1 > 0:
             return Classification("divergent", None, "lambda1 is +inf: the response diverged",
                                   used_lambda=True, **common)
-        raise ValueError(f"lambda1 must be finite (or None), got {lambda1}")
+        raise ParameterError("lambda1", lambda1, "finite (or None)")
 
     N = X.shape[0]
     if scale is None:
@@ -232,23 +239,21 @@ def classify(
         scale = max(bbox, rms)
     scale = float(scale)
     if not (np.isfinite(scale) and scale >= 0):
-        raise ValueError(f"scale must be finite and >= 0, got {scale}")
+        raise ParameterError("scale", scale, "finite and >= 0")
     if scale == 0.0:
         return Classification("periodic", 1, "all strobe points are identical (zero scale): period 1",
                               scale=0.0, recurrence_error=0.0, **common)
 
     # ---- periodic: smallest p with x_{k+p} ~ x_k for all k ---------------
-    pmax = min(int(max_period), N // 2)
-    best_err = float("inf")
-    for p in range(1, pmax + 1):
-        err = float(np.max(np.linalg.norm(X[p:] - X[:-p], axis=1))) / scale
-        best_err = min(best_err, err)
-        if err <= tol:
-            return Classification(
-                "periodic", p,
-                f"period {p}: max_k |x(k+{p}) - x(k)| = {_fmt(err)} * scale <= tol = {_fmt(tol)} "
-                f"over {N - p} pairs (decided from the strobe recurrence)",
-                used_lambda=False, scale=scale, recurrence_error=err, **common)
+    pmax = min(max_period, N // 2)
+    p, err = recurrence_period(X, tol * scale, max_period=max_period)
+    best_err = err / scale
+    if p:
+        return Classification(
+            "periodic", p,
+            f"period {p}: max_k |x(k+{p}) - x(k)| = {_fmt(best_err)} * scale <= tol = {_fmt(tol)} "
+            f"over {N - p} pairs (decided from the strobe recurrence)",
+            used_lambda=False, scale=scale, recurrence_error=best_err, **common)
     notper = (f"no period <= {pmax} (smallest relative recurrence error {_fmt(best_err)} > tol "
               f"{_fmt(tol)})")
 

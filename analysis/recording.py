@@ -3,9 +3,11 @@
     rec = load_trajectory("run.rrd")
     rec.t (N,), rec.q (N, 7), rec.qdot (N, 7), rec.road (N, 4), rec.meta (dict)
 
-The exact state lives in float64 scalar columns (entity paths in docs/recording.md and in
-fullcar_mj.recording): /state/t, /state/q/<coord>, /state/qdot/<coord>, /state/road/<corner>,
-aligned by the ``sample`` sequence timeline. The file must carry the project's marker (recording
+This module defines the recording format that fullcar_mj.jobs.rerun_log writes: the marker, the
+property and the entity paths. The exact state lives in float64 scalar columns (docs/recording.md):
+/state/t, /state/q/<coord>, /state/qdot/<coord>, /state/road/<corner>, aligned by the ``sample``
+sequence timeline; the coordinate names come from the recording itself (its metadata's
+``state_order``, else the entities present). The file must carry the project's marker (recording
 property ``fullcar_mj``); missing, corrupt and foreign files raise FileNotFoundError / ValueError
 with a one-line message that names the file.
 """
@@ -19,12 +21,15 @@ from pathlib import Path
 
 import numpy as np
 
-COORDINATES = ("z_s", "phi", "theta", "z_fl", "z_fr", "z_rl", "z_rr")
-CORNERS = ("fl", "fr", "rl", "rr")
+#: identifies a recording made by this project (stored in the recording property PROPERTY)
 MARKER = "fullcar-mj/recording/v1"
-_PROPERTY_PATH = "/__properties/fullcar_mj"
+PROPERTY = "fullcar_mj"
+_PROPERTY_PATH = f"/__properties/{PROPERTY}"
+#: entity roots: the exact state, the 3-D scene, point clouds, the metadata document
+STATE, WORLD, POINCARE, BIFURCATION, META = "/state", "/world", "/poincare", "/bifurcation", "/meta"
 
-__all__ = ["RecordedTrajectory", "load_trajectory", "read_chunks", "read_entities", "read_meta"]
+__all__ = ["MARKER", "PROPERTY", "RecordedTrajectory", "load_trajectory", "load_points", "read_chunks",
+           "read_entities", "read_meta"]
 
 
 @dataclass(frozen=True)
@@ -94,6 +99,17 @@ def read_meta(path, entities=None) -> dict:
         raise ValueError(f"{path}: fullcar_mj recording with unreadable metadata JSON") from None
 
 
+def _children(entities, root: str) -> list[str]:
+    """Names of the entities directly under root, in the order they first appear."""
+    out = []
+    for ent in entities:
+        if ent.startswith(root + "/"):
+            name = ent[len(root) + 1:].split("/")[0]
+            if name not in out:
+                out.append(name)
+    return out
+
+
 def _scalar_series(path, entities, ent) -> tuple[np.ndarray, np.ndarray]:
     """(sample, values) of a single-scalar entity, sorted by sample."""
     batches = [b for b in entities.get(ent, []) if "Scalars:scalars" in b.schema.names and "sample" in b.schema.names]
@@ -117,7 +133,7 @@ def load_trajectory(path) -> RecordedTrajectory:
     """t, q, qdot, road (exact float64) and meta of a trajectory recording written by fullcar_mj."""
     entities = read_entities(path)
     meta = read_meta(path, entities)
-    sample, t = _scalar_series(path, entities, "/state/t")
+    sample, t = _scalar_series(path, entities, f"{STATE}/t")
     if len(np.unique(sample)) != len(sample):
         raise ValueError(f"{path}: duplicate samples in /state/t (several trajectories in one file?)")
 
@@ -127,18 +143,22 @@ def load_trajectory(path) -> RecordedTrajectory:
             raise ValueError(f"{path}: {ent} is not aligned with /state/t ({len(s)} vs {len(sample)} samples)")
         return v
 
-    q = np.stack([column(f"/state/q/{c}") for c in COORDINATES], axis=1)
-    qdot = np.stack([column(f"/state/qdot/{c}") for c in COORDINATES], axis=1)
-    road = np.stack([column(f"/state/road/{c}") for c in CORNERS], axis=1)
+    coords = meta.get("state_order") or _children(entities, f"{STATE}/q")
+    corners = _children(entities, f"{STATE}/road")
+    if not coords or not corners:
+        raise ValueError(f"{path}: fullcar_mj recording without the exact state ({STATE}/q, {STATE}/road)")
+    q = np.stack([column(f"{STATE}/q/{c}") for c in coords], axis=1)
+    qdot = np.stack([column(f"{STATE}/qdot/{c}") for c in coords], axis=1)
+    road = np.stack([column(f"{STATE}/road/{c}") for c in corners], axis=1)
     return RecordedTrajectory(t=t, q=q, qdot=qdot, road=road, meta=meta, sample=sample)
 
 
-def load_points(path, root: str = "/poincare") -> dict:
+def load_points(path, root: str = POINCARE) -> dict:
     """{coord: (M, 2) float32 positions} of the point clouds under root (/poincare or /bifurcation)."""
     entities = read_entities(path)
     read_meta(path, entities)
     out = {}
-    for c in COORDINATES:
+    for c in _children(entities, root):
         for b in entities.get(f"{root}/{c}/points", []):
             if "Points2D:positions" in b.schema.names:
                 col = b.column("Points2D:positions")

@@ -23,7 +23,8 @@ import mujoco.batch
 import numpy as np
 
 import fullcar_mj as fc
-from fullcar_mj import callback, ode
+from fullcar_mj.engine import callback
+from fullcar_mj.reference import ode
 from fullcar_mj.model import build_model, qpos_from_public
 
 

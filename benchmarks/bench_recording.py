@@ -3,7 +3,7 @@
     python benchmarks/bench_recording.py [--periods 10000] [--record-every 1] [--out DIR]
 
 Simulates `periods` forcing periods at the Fig. 6 setting (alpha = 58 deg, 128 RK4 steps/period),
-then logs the trajectory (exact state + 3-D scene, fullcar_mj.recording.log_trajectory) and its
+then logs the trajectory (exact state + 3-D scene, fullcar_mj.jobs.rerun_log.log_trajectory) and its
 stroboscopic points into an .rrd, and prints simulate time, log+save time, their ratio, file size
 and the time to read the exact state back (analysis.recording.load_trajectory).
 """
@@ -17,9 +17,9 @@ import time
 from pathlib import Path
 
 import fullcar_mj as fc
-from analysis.poincare import stroboscopic
+from analysis.sections import arrays, stroboscopic
 from analysis.recording import load_trajectory
-from fullcar_mj import recording
+from fullcar_mj.jobs import rerun_log as recording
 
 
 def main() -> None:
@@ -37,7 +37,7 @@ def main() -> None:
         t0 = time.perf_counter()
         with recording.open_recording(path, meta={"job": "bench"}) as rec:
             recording.log_trajectory(rec, traj)
-            sec = stroboscopic(traj, road.period, t0=0.0)
+            sec = stroboscopic(*arrays(traj), road.period, 0.0)
             recording.log_poincare(rec, sec.x, sec.v)
         t_log = time.perf_counter() - t0
         size = os.path.getsize(path)

@@ -3,7 +3,7 @@
     python benchmarks/bench_sweep.py              # ~20 s: 12 dwells of 5 s each way at 3-6 Hz
     python benchmarks/bench_sweep.py --dwells 40  # a longer measurement
 
-Runs fullcar_mj.sweep.run_sweep (the up and the down sweep as two simulations of one mujoco.batch,
+Runs fullcar_mj.engine.stepped_sine.run_sweep (the up and the down sweep as two simulations of one mujoco.batch,
 two threads) on a short grid, reports simulation steps per second (both simulations together),
 and extrapolates to the default and the paper presets: steps = (frequency steps + settle dwells)
 x 2 simulations x round(dwell/dt). The sweep's cost is all inside MuJoCo (per dwell, Python only
@@ -18,13 +18,14 @@ import os
 import time
 
 from fullcar_mj import sweep
+from fullcar_mj.engine.stepped_sine import SweepSettings, run_sweep
 
 
 def measure(dwells: int, dwell: float, threads: int) -> float:
     fmin, fmax = 3.0, 6.0
-    s = sweep.SweepSettings(fmin=fmin, fmax=fmax, df=(fmax - fmin) / (dwells - 1), dwell=dwell, dt=1e-3, settle=0)
+    s = SweepSettings(fmin=fmin, fmax=fmax, df=(fmax - fmin) / (dwells - 1), dwell=dwell, dt=1e-3, settle=0)
     t0 = time.perf_counter()
-    res, _, _ = sweep.run_sweep(s, threads=threads)
+    res = run_sweep(s, threads=threads).result
     wall = time.perf_counter() - t0
     return 2 * res.n * s.nstep / wall
 
@@ -40,7 +41,7 @@ def main() -> None:
     print(f"cores: {os.cpu_count()}, load average: {', '.join(f'{x:.2f}' for x in os.getloadavg())}")
     print(f"sweep: {rate:,.0f} simulation steps/s (up + down, {args.threads} threads, dt = 1 ms)")
     for name, preset in sweep.PRESETS.items():
-        s = sweep.SweepSettings(**{k: preset[k] for k in ("fmin", "fmax", "df", "dwell", "dt")})
+        s = SweepSettings(**{k: preset[k] for k in ("fmin", "fmax", "df", "dwell", "dt")})
         steps = (s.frequencies.size + s.settle) * 2 * s.nstep
         wall = steps / rate
         print(f"preset {name:8s}: {s.frequencies.size} steps x {s.dwell:g} s each way = {steps:.3g} "

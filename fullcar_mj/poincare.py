@@ -19,11 +19,11 @@ from pathlib import Path
 
 import numpy as np
 
-from . import cli, io, recording
-from .errors import ParameterError
-from .model import timestep_for
-from .params import COORDINATES, UNITS
-from .simulation import simulate
+from analysis.sections import arrays, poincaresos
+
+from .engine import simulate
+from .jobs import cli, figures, output, rerun_log
+from .model import COORDINATES, UNITS, ParameterError, timestep_for
 
 DEFAULT_OUT = Path("results/poincare")
 DEFAULT_POINTS = 10_000
@@ -32,7 +32,7 @@ _CHUNK = 250  # forcing periods per rollout call (progress granularity; the resu
 
 
 def build_parser() -> cli.ArgumentParser:
-    p = cli.ArgumentParser(prog="python -m fullcar_mj.poincare", description=__doc__.split("\n\n")[0])
+    p = cli.ArgumentParser(prog=cli.prog("fullcar_mj.poincare"), description=__doc__.split("\n\n")[0])
     s = p.add_argument_group("section")
     s.add_argument("--points", default=str(DEFAULT_POINTS), help=f"section points (default {DEFAULT_POINTS})")
     s.add_argument("--transient", default=str(DEFAULT_TRANSIENT),
@@ -43,7 +43,7 @@ def build_parser() -> cli.ArgumentParser:
     s.add_argument("--direction", default="1", help="+1 (increasing), -1 (decreasing) or 0 (both); default +1")
     cli.add_model_arguments(p)
     p.add_argument("--out", default=str(DEFAULT_OUT), help=f"output folder (default {DEFAULT_OUT})")
-    recording.add_arguments(p)
+    rerun_log.add_arguments(p)
     return p
 
 
@@ -93,8 +93,6 @@ def stroboscopic_points(params, road, *, points, transient, kinematics, steps_pe
 
 def hyperplane_points(params, road, section, *, points, transient, kinematics, steps_per_period, bar=None):
     """(t, q, qdot) at the first `points` crossings of the hyperplane after the transient."""
-    from analysis.poincare import poincaresos
-
     coord, level, direction, of = section
     dt = timestep_for(params, road, steps_per_period)
     spp = int(round(road.period / dt))
@@ -117,7 +115,7 @@ def hyperplane_points(params, road, section, *, points, transient, kinematics, s
         y = (tr.q if of == "x" else tr.qdot)[:, coord]
         lo, hi = min(lo, y.min()), max(hi, y.max())
         if y.min() <= level <= y.max() and y.min() < y.max():
-            sec = poincaresos(tr.t, tr.q, tr.qdot, coord, level, direction, of=of)
+            sec = poincaresos(*arrays(tr), coord, level, direction, of=of)
             got_t.append(sec.t); got_q.append(sec.x); got_v.append(sec.v)
             count += len(sec)
         q0, qdot0, t0 = tr.q[-1], tr.qdot[-1], tr.t[-1]
@@ -130,42 +128,12 @@ def hyperplane_points(params, road, section, *, points, transient, kinematics, s
     return t, q, v, spp
 
 
-def plot(q, qdot, meta, path, title):
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, axes = plt.subplots(4, 2, figsize=(10, 13))
-    for j, ax in enumerate(axes.flat[:7]):
-        c = COORDINATES[j]
-        ax.plot(q[:, j], qdot[:, j], ",", color="k", alpha=0.8)
-        ax.set_xlabel(f"{c} [{UNITS[c]}]")
-        ax.set_ylabel(f"d{c}/dt [{UNITS[c]}/s]")
-        ax.set_title(f"({'abcdefg'[j]}) {c}", loc="left", fontsize=10)
-    axes.flat[7].axis("off")
-    road = meta["road"]
-    axes.flat[7].text(0.02, 0.5, "\n".join([
-        f"A = {road['A']:g} m, f = {road['f']:g} Hz",
-        f"alpha = {road['alpha']:g} deg, beta = {road['beta']:g} deg",
-        f"{meta['n_points']} points after {meta['transient_periods']} transient periods",
-        f"section: {meta['section']}",
-        f"kinematics: {meta['kinematics']}, {meta['steps_per_period']} RK4 steps/period",
-    ]), fontsize=10, va="center")
-    fig.suptitle(title)
-    fig.tight_layout()
-    io.save_figure(fig, path, meta)
-    plt.close(fig)
-
-
 def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
-    params, road = cli.model_from_args(args)
-    steps_per_period, _ = cli.numerics_from_args(args)
+    args, params, road, steps_per_period, _ = cli.parse_job(build_parser(), argv)
     points = cli.parse_int("--points", args.points, 1)
     transient = cli.parse_int("--transient", args.transient, 0)
     section = parse_section(args)
-    out = Path(args.out)
+    out = output.check_folder(args.out)
 
     t0 = time.perf_counter()
     total = transient + (points if section is None else max(10 * points, 1000))
@@ -183,17 +151,17 @@ def main(argv: list[str] | None = None) -> int:
     finally:
         bar.close()
     wall = time.perf_counter() - t0
-    meta = io.metadata(command=io.command_line("fullcar_mj.poincare", argv), job="poincare", section=desc, n_points=int(len(t)), points=points,
+    meta = output.metadata(command=output.command_line("fullcar_mj.poincare", argv), job="poincare", section=desc, n_points=int(len(t)), points=points,
                        transient_periods=transient, initial_state="zero", steps_per_period=spp,
                        kinematics=args.kinematics, params=params.asdict(), road=road.asdict(),
                        state_order=list(COORDINATES), units=UNITS, wall_s=round(wall, 3))
-    io.save_npz(out / "poincare.npz", meta, t=t, q=q, qdot=qdot)
-    plot(q, qdot, meta, out / "poincare.png",
-         f"Poincare map ({desc}), alpha = {road.alpha:g} deg, f = {road.f:g} Hz")
-    if recording.wanted(args):
-        with recording.open_recording(args.rrd, args.spawn, meta=meta,
-                                      blueprint=recording.poincare_blueprint()) as rec:
-            recording.log_poincare(rec, q, qdot)
+    output.save_npz(out / "poincare.npz", meta, t=t, q=q, qdot=qdot)
+    output.save_figure(figures.poincare(q, qdot, meta, f"Poincare map ({desc}), alpha = {road.alpha:g} deg, "
+                                                       f"f = {road.f:g} Hz"), out / "poincare.png", meta)
+    if rerun_log.wanted(args):
+        with rerun_log.open_recording(args.rrd, args.spawn, meta=meta,
+                                      blueprint=rerun_log.poincare_blueprint()) as rec:
+            rerun_log.log_poincare(rec, q, qdot)
     print(f"wrote {out / 'poincare.npz'} and {out / 'poincare.png'}"
           + (f" and {args.rrd}" if args.rrd else "") + f" ({len(t)} points, {wall:.1f} s)")
     return 0

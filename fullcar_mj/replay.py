@@ -15,21 +15,23 @@ import sys
 import time
 from pathlib import Path
 
-from . import cli, io, recording
-from .errors import ParameterError
-from .params import COORDINATES, UNITS
-from .simulation import simulate
+from analysis.recording import read_meta
+from analysis.sections import arrays, stroboscopic
+
+from .engine import simulate
+from .jobs import cli, output, rerun_log
+from .model import COORDINATES, UNITS, ParameterError
 
 DEFAULT_DURATION = 60.0
 
 
 def build_parser() -> cli.ArgumentParser:
-    p = cli.ArgumentParser(prog="python -m fullcar_mj.replay", description=__doc__.split("\n\n")[0])
+    p = cli.ArgumentParser(prog=cli.prog("fullcar_mj.replay"), description=__doc__.split("\n\n")[0])
     p.add_argument("file", nargs="?", default=None, help="an existing .rrd to open in the viewer")
     p.add_argument("--duration", default=str(DEFAULT_DURATION), help=f"simulated time [s] (default {DEFAULT_DURATION:g})")
     p.add_argument("--record-every", default="1", help="log every n-th RK4 step (default 1)")
     cli.add_model_arguments(p)
-    recording.add_arguments(p)
+    rerun_log.add_arguments(p)
     return p
 
 
@@ -41,8 +43,6 @@ def rerun_executable() -> str:
 
 def open_file(path: str) -> int:
     """Check that `path` is a fullcar_mj recording, then open it in the viewer (`rerun FILE`)."""
-    from analysis.recording import read_meta
-
     try:
         read_meta(path)
     except (FileNotFoundError, ValueError) as e:
@@ -51,13 +51,11 @@ def open_file(path: str) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
+    args, params, road, steps_per_period, _ = cli.parse_job(build_parser(), argv)
     if args.file is not None:
         if args.rrd:
             raise ParameterError("--rrd", args.rrd, "unset when opening an existing FILE")
         return open_file(args.file)
-    params, road = cli.model_from_args(args)
-    steps_per_period, _ = cli.numerics_from_args(args)
     try:
         duration = float(args.duration)
     except ValueError:
@@ -69,17 +67,15 @@ def main(argv: list[str] | None = None) -> int:
     t0 = time.perf_counter()
     traj = simulate(params, road, duration=duration, kinematics=args.kinematics,
                     steps_per_period=steps_per_period, record_every=every)
-    meta = io.metadata(command=io.command_line("fullcar_mj.replay", argv), job="replay", duration_s=float(traj.t[-1]), record_every=every, initial_state="zero",
+    meta = output.metadata(command=output.command_line("fullcar_mj.replay", argv), job="replay", duration_s=float(traj.t[-1]), record_every=every, initial_state="zero",
                        steps_per_period=int(round(road.period / traj.timestep)), timestep=traj.timestep,
                        kinematics=args.kinematics, params=params.asdict(), road=road.asdict(),
                        state_order=list(COORDINATES), units=UNITS)
-    from analysis.poincare import stroboscopic
-
-    with recording.open_recording(args.rrd, spawn, meta=meta) as rec:
-        recording.log_trajectory(rec, traj)
+    with rerun_log.open_recording(args.rrd, spawn, meta=meta) as rec:
+        rerun_log.log_trajectory(rec, traj)
         if traj.t[-1] > 2 * road.period:
-            sec = stroboscopic(traj, road.period, t0=0.0)
-            recording.log_poincare(rec, sec.x, sec.v)
+            sec = stroboscopic(*arrays(traj), road.period, 0.0)
+            rerun_log.log_poincare(rec, sec.x, sec.v)
     print(f"{'wrote ' + args.rrd if args.rrd else 'streamed'} {len(traj.t)} samples "
           f"({traj.t[-1]:.1f} s simulated, {time.perf_counter() - t0:.1f} s)")
     return 0

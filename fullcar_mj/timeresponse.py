@@ -17,17 +17,18 @@ from pathlib import Path
 
 import numpy as np
 
-from . import cli, io, recording
-from .errors import ParameterError
-from .params import COORDINATES, CORNERS, UNITS
-from .simulation import simulate
+from analysis.sections import arrays, stroboscopic
+
+from .engine import simulate
+from .jobs import cli, figures, output, rerun_log
+from .model import COORDINATES, UNITS, ParameterError
 
 DEFAULT_OUT = Path("results/timeresponse")
 DEFAULT_START, DEFAULT_STOP = 200.0, 300.0
 
 
 def build_parser() -> cli.ArgumentParser:
-    p = cli.ArgumentParser(prog="python -m fullcar_mj.timeresponse", description=__doc__.split("\n\n")[0])
+    p = cli.ArgumentParser(prog=cli.prog("fullcar_mj.timeresponse"), description=__doc__.split("\n\n")[0])
     w = p.add_argument_group("window")
     w.add_argument("--start", default=str(DEFAULT_START), help=f"window start [s] (default {DEFAULT_START:g})")
     w.add_argument("--stop", default=str(DEFAULT_STOP), help=f"window end [s] (default {DEFAULT_STOP:g})")
@@ -36,7 +37,7 @@ def build_parser() -> cli.ArgumentParser:
     w.add_argument("--road", action="store_true", help="add a panel with the four road inputs r_k(t)")
     cli.add_model_arguments(p)
     p.add_argument("--out", default=str(DEFAULT_OUT), help=f"output folder (default {DEFAULT_OUT})")
-    recording.add_arguments(p)
+    rerun_log.add_arguments(p)
     return p
 
 
@@ -69,58 +70,28 @@ def window(params, road, start, stop, *, kinematics, steps_per_period):
                     steps_per_period=steps_per_period)
 
 
-def plot(traj, coords, with_road, meta, path):
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    n = len(coords) + int(with_road)
-    fig, axes = plt.subplots(n, 1, figsize=(11, 2.6 + 2.2 * n), sharex=True, squeeze=False)
-    axes = axes[:, 0]
-    for ax, c in zip(axes, coords):
-        ax.plot(traj.t, traj.q[:, COORDINATES.index(c)], lw=0.5, color="k")
-        ax.set_ylabel(f"{c} [{UNITS[c]}]")
-    if with_road:
-        for k, c in enumerate(CORNERS):
-            axes[-1].plot(traj.t, traj.road[:, k], lw=0.5, label=f"r_{c}")
-        axes[-1].set_ylabel("road [m]")
-        axes[-1].legend(loc="upper right", ncol=4, fontsize=8)
-    axes[-1].set_xlabel("t [s]")
-    axes[-1].set_xlim(traj.t[0], traj.t[-1])
-    r = meta["road"]
-    fig.suptitle(f"Time response (A = {r['A']:g} m, f = {r['f']:g} Hz, beta = {r['beta']:g} deg, "
-                 f"alpha = {r['alpha']:g} deg; rest state at t = 0)")
-    fig.tight_layout()
-    io.save_figure(fig, path, meta)
-    plt.close(fig)
-
-
 def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
-    params, road = cli.model_from_args(args)
-    steps_per_period, _ = cli.numerics_from_args(args)
+    args, params, road, steps_per_period, _ = cli.parse_job(build_parser(), argv)
     start, stop = parse_window(args)
     coords = parse_coords(args.coords)
-    out = Path(args.out)
+    out = output.check_folder(args.out)
     t0 = time.perf_counter()
     traj = window(params, road, start, stop, kinematics=args.kinematics, steps_per_period=steps_per_period)
     wall = time.perf_counter() - t0
     spp = int(round(road.period / traj.timestep))
-    meta = io.metadata(command=io.command_line("fullcar_mj.timeresponse", argv), job="timeresponse", window_s=[float(traj.t[0]), float(traj.t[-1])], coords=coords,
+    meta = output.metadata(command=output.command_line("fullcar_mj.timeresponse", argv), job="timeresponse", window_s=[float(traj.t[0]), float(traj.t[-1])], coords=coords,
                        road_panel=bool(args.road), initial_state="zero at t = 0", steps_per_period=spp,
                        timestep=traj.timestep, kinematics=args.kinematics, params=params.asdict(),
                        road=road.asdict(), state_order=list(COORDINATES), units=UNITS, wall_s=round(wall, 3))
-    io.save_npz(out / "timeresponse.npz", meta, t=traj.t, q=traj.q, qdot=traj.qdot, road=traj.road)
-    plot(traj, coords, args.road, meta, out / "timeresponse.png")
-    if recording.wanted(args):
-        from analysis.poincare import stroboscopic
-
-        with recording.open_recording(args.rrd, args.spawn, meta=meta) as rec:
-            recording.log_trajectory(rec, traj)
+    output.save_npz(out / "timeresponse.npz", meta, t=traj.t, q=traj.q, qdot=traj.qdot, road=traj.road)
+    output.save_figure(figures.timeresponse(traj.t, traj.q, traj.road, coords, args.road, meta),
+                       out / "timeresponse.png", meta)
+    if rerun_log.wanted(args):
+        with rerun_log.open_recording(args.rrd, args.spawn, meta=meta) as rec:
+            rerun_log.log_trajectory(rec, traj)
             if traj.t[-1] - traj.t[0] > 2 * road.period:
-                sec = stroboscopic(traj, road.period, t0=0.0)
-                recording.log_poincare(rec, sec.x, sec.v)
+                sec = stroboscopic(*arrays(traj), road.period, 0.0)
+                rerun_log.log_poincare(rec, sec.x, sec.v)
     print(f"wrote {out / 'timeresponse.npz'} and {out / 'timeresponse.png'}"
           + (f" and {args.rrd}" if args.rrd else "") + f" ({len(traj.t)} samples, {wall:.1f} s)")
     return 0

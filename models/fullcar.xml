@@ -3,27 +3,30 @@
   Q. Zhu and M. Ishitobi, "Chaotic vibration of a nonlinear full-vehicle model",
   Int. J. Solids and Structures 43 (2006) 747-759, as corrected in shared/SPEC.md.
 
+  The physics of the car only; models/scene.xml adds the ground, the light and the camera.
+
   Every number of the paper's Table 1 lives in this file, and this file is the single source of the
-  defaults of fullcar_mj.Params:
+  defaults of fullcar_mj.Params and fullcar_mj.Road:
     masses and inertias      <inertial> of the chassis and of the four wheels
     a, b, s (geometry)       positions of the corner sites on the chassis (x = +a front, -b rear,
                              y = +-s/2); the wheel bodies sit under them
     g                        <option gravity>
-    force laws and road      <custom> numerics (SI units; angles in degrees)
+    force laws and road      one named <numeric> per parameter (SI units; angles in degrees), named
+                             as the fields of Params and Road
 
   Generalized coordinates are measured from the static equilibrium: qpos = 0 is the rest state
   under gravity. The spring, damper and tire forces are NOT MuJoCo elements: the compiled passive
   callback of fullcar_mj (mjcb_passive) adds them as generalized forces, reading its parameters from
-  this model. Without that callback the car simply falls under gravity.
+  this model by name. Without that callback the car simply falls under gravity.
 
   Joint order on the chassis is slide z, hinge y (pitch), hinge x (roll), with diagonal inertia
   (I_phi, I_th, I_th): with this order and yaw inertia equal to pitch inertia the rotational kinetic
   energy is exactly 1/2 (I_phi dphi^2 + I_th dtheta^2), so MuJoCo's mass matrix is the paper's
   constant diagonal (see docs/model.md).
 
-  Layout read by the callback (checked by fullcar_mj.model.check_layout): numerics 0-3 are
-  fullcar, suspension, tire, road; sites 0-3 are the corners fl, fr, rl, rr and sites 4-7 the hubs
-  in the same order; dofs are heave, pitch, roll, then the wheels fl, fr, rl, rr.
+  Layout contract (checked by fullcar_mj.model.mjcf.check_layout): numeric 0 is the marker
+  "fullcar" (format 2), the others are found by name; sites 0-3 are the corners fl, fr, rl, rr and
+  sites 4-7 the hubs in the same order; dofs are heave, pitch, roll, then the wheels fl, fr, rl, rr.
 -->
 <mujoco model="fullcar">
   <compiler angle="radian" inertiafromgeom="false" autolimits="true"/>
@@ -37,20 +40,32 @@
   </option>
 
   <custom>
-    <!-- format version, kinematics (0: paper small-angle formula of SPEC 2, 1: rigid, from sites) -->
-    <numeric name="fullcar" data="1 0"/>
-    <!-- k_sf k_sr [N/m], n_sf n_sr, c_up c_down [N s/m] (rebound / compression, front and rear) -->
-    <numeric name="suspension" data="35000 38000 1.5 1.5 1000 720"/>
-    <!-- k_tf k_tr [N/m], n_tf n_tr, c_t [N s/m] -->
-    <numeric name="tire" data="190000 190000 1.25 1.25 10"/>
-    <!-- A [m], f [Hz], alpha [deg], beta [deg], psi0 [rad]: r_fr = A sin(2 pi f t + psi0), ... -->
-    <numeric name="road" data="0.06 3.2 58 9 0"/>
+    <!-- marker: the callback acts only on models whose numeric 0 is "fullcar" with this format -->
+    <numeric name="fullcar" data="2"/>
+    <!-- corner kinematics: 0 the paper's small-angle formula (SPEC 2), 1 rigid (from the sites) -->
+    <numeric name="kinematics" data="0"/>
+    <!-- suspension springs F = K sgn(x)|x|^n with K = 100^(n-1) k: k [N/m] and n, front and rear -->
+    <numeric name="k_sf" data="35000"/>
+    <numeric name="k_sr" data="38000"/>
+    <numeric name="n_sf" data="1.5"/>
+    <numeric name="n_sr" data="1.5"/>
+    <!-- suspension dampers [N s/m]: rebound (dDelta >= 0) and compression, front and rear -->
+    <numeric name="c_up" data="1000"/>
+    <numeric name="c_down" data="720"/>
+    <!-- tires: k [N/m] and n, front and rear, and the tire damper c_t [N s/m] -->
+    <numeric name="k_tf" data="190000"/>
+    <numeric name="k_tr" data="190000"/>
+    <numeric name="n_tf" data="1.25"/>
+    <numeric name="n_tr" data="1.25"/>
+    <numeric name="c_t" data="10"/>
+    <!-- road r_fr = A sin(2 pi f t + psi0), r_fl = ... + beta, r_rr = ... + alpha, r_rl = ... + alpha + beta:
+         A [m], f [Hz], alpha and beta [deg], psi0 [rad] -->
+    <numeric name="A" data="0.06"/>
+    <numeric name="f" data="3.2"/>
+    <numeric name="alpha" data="58"/>
+    <numeric name="beta" data="9"/>
+    <numeric name="psi0" data="0"/>
   </custom>
-
-  <visual>
-    <global azimuth="135" elevation="-20"/>
-    <headlight ambient="0.4 0.4 0.4" diffuse="0.6 0.6 0.6"/>
-  </visual>
 
   <asset>
     <material name="body" rgba="0.75 0.15 0.12 0.85"/>
@@ -69,9 +84,6 @@
   </default>
 
   <worldbody>
-    <light pos="0 0 6" dir="0 0 -1" directional="true"/>
-    <geom name="ground" type="plane" size="5 4 0.1" rgba="0.85 0.85 0.8 1"/>
-
     <body name="chassis" pos="0 0 0.95">
       <joint name="heave" type="slide" axis="0 0 1"/>
       <joint name="pitch" type="hinge" axis="0 1 0"/>

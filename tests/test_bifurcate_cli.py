@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 
 import fullcar_mj as fc
-from fullcar_mj import bifurcate, cli
+from fullcar_mj import bifurcate
+from fullcar_mj.jobs import cli
 
 
 def run_cli(argv):

@@ -66,7 +66,7 @@ def test_period_longer_than_max_period():
     X = periodic_strobe(7)
     c = classify(X, max_period=5, lambda1=-0.3, lambda1_err=0.01)
     # no recurrence <= 5 cycles, but lambda1 < 0 beyond 2 sigma -> stable periodic
-    assert c.label == "periodic" and c.period is None and "period > 5" in c.reason
+    assert c.label == "periodic" and c.period is None and "period > 5" in c.evidence
     assert classify(X, max_period=8).period == 7
 
 
@@ -87,8 +87,8 @@ def test_quasi_periodic_with_lambda():
 def test_quasi_periodic_structure_only():
     for distort in (False, True):
         c = classify(circle_strobe(distort=distort))
-        assert c.label == "quasi-periodic", c.reason
-        assert "structure" in c.reason and not c.used_lambda
+        assert c.label == "quasi-periodic", c.evidence
+        assert "structure" in c.evidence and not c.used_lambda
 
 
 def test_chaotic_logistic_and_henon():
@@ -97,7 +97,7 @@ def test_chaotic_logistic_and_henon():
     assert c.label == "chaotic" and c.period is None and c.used_lambda
     # without lambda1 the strobe itself shows stretching ~ ln 2 per cycle
     c = classify(lx)
-    assert c.label == "chaotic" and "structure" in c.reason
+    assert c.label == "chaotic" and "structure" in c.evidence
     assert c.stretching == pytest.approx(math.log(2.0), abs=0.1)  # measured 0.693
     h = henon_strobe()
     c = classify(h, lambda1=0.42, lambda1_err=0.005)
@@ -111,7 +111,7 @@ def test_lambda_near_zero_but_stretching_is_chaotic_not_quasi():
     # Henon points with a lambda1 "consistent with 0" (poorly converged):
     # the strobe shows stretching, so it must not be called quasi-periodic
     c = classify(henon_strobe(), lambda1=0.01, lambda1_err=0.01)
-    assert c.label == "chaotic" and "weakly" in c.reason
+    assert c.label == "chaotic" and "weakly" in c.evidence
 
 
 def test_divergent():
@@ -121,7 +121,7 @@ def test_divergent():
     X = circle_strobe(200)
     X[10, 1] = np.inf
     c = classify(X, lambda1=0.1)
-    assert c.label == "divergent" and "non-finite" in c.reason
+    assert c.label == "divergent" and "non-finite" in c.evidence
 
 
 def test_bad_input():

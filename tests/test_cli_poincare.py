@@ -11,7 +11,9 @@ from PIL import Image
 
 import fullcar_mj as fc
 from analysis.recording import load_points, load_trajectory
-from fullcar_mj import cli, io, poincare, replay, timeresponse
+from fullcar_mj import poincare, replay, timeresponse
+from fullcar_mj.jobs import cli
+from fullcar_mj.jobs import output as io
 
 RERUN = Path(sys.executable).parent / "rerun"
 

@@ -12,7 +12,10 @@ import numpy as np
 import pytest
 
 import fullcar_mj as fc
-from fullcar_mj import bifurcate, cli, lyap, sweep
+from fullcar_mj import bifurcate, engine, sweep
+from fullcar_mj.engine import stepped_sine
+from fullcar_mj.jobs import cli
+from fullcar_mj.jobs import exponents as lyap
 
 HEAVE = fc.Params(m_s=1e-3)  # MuJoCo: "Nan, Inf or huge value in QACC at DOF 0" in the first step
 ROLL = fc.Params(I_phi=1e-4)  # a rotational DOF (roll, MuJoCo DOF 2)
@@ -31,22 +34,22 @@ def test_simulate_raises(params):
 def test_strobe_marks_the_bad_runs_and_keeps_the_good_ones(params):
     good = fc.Params()
     res = fc.strobe([good, params, good], fc.Road(), periods=6, keep=3)
-    assert res.diverged.tolist() == [False, True, False]
+    assert res.ok.tolist() == [True, False, True]
     assert np.isnan(res.q[1]).all() and np.isnan(res.t[1]).all()
     assert np.isfinite(res.q[[0, 2]]).all()
     ref = fc.strobe(good, fc.Road(), periods=6, keep=3)
     np.testing.assert_array_equal(res.q[0], ref.q[0])  # the good rows are unaffected
     # the strobe times are those asked for: t_k = k/f
     np.testing.assert_allclose(res.t[0], np.arange(4, 7) / 3.2, rtol=1e-12)
-    assert "m_s" in res.reasons[1] and res.reasons[0] == ""
+    assert "m_s" in res.reason[1] and res.reason[0] == ""
 
 
 @pytest.mark.parametrize("params", BLOW_UPS.values(), ids=BLOW_UPS.keys())
 def test_period_and_tangent_maps_raise(params):
     with pytest.raises(fc.DivergenceError):
-        lyap.period_map(params, fc.Road())(np.zeros((2, 14)))
+        engine.period_map(params, fc.Road())(np.zeros((2, 14)))
     with pytest.raises(fc.DivergenceError):
-        lyap.MujocoTangent(params, fc.Road())(np.zeros(14))
+        engine.MujocoTangent(params, fc.Road())(np.zeros(14))
 
 
 @pytest.mark.parametrize("params", BLOW_UPS.values(), ids=BLOW_UPS.keys())
@@ -55,15 +58,15 @@ def test_lambda1_paths(params):
         lyap.lambda1(params, fc.Road(), transient=1, duration=10)
     many = lyap.lambda1_many([fc.Params(), params], fc.Road(), transient=2, periods=20, keep=2)
     assert np.isfinite(many.lambda1[0]) and np.isnan(many.lambda1[1])
-    assert "diverged" in many.reasons[1] and many.reasons[0] == ""
-    assert np.isnan(many.strobe[1]).all() and np.isfinite(many.strobe[0]).all()
+    assert "diverged" in many.reason[1] and many.reason[0] == ""
+    assert np.isnan(many.states[1]).all() and np.isfinite(many.states[0]).all()
 
 
 @pytest.mark.parametrize("params", [HEAVE, ROLL], ids=["heave (DOF 0)", "roll"])
 def test_sweep_raises(params):
-    s = sweep.SweepSettings(fmin=3.0, fmax=3.2, df=0.1, dwell=4.0, dt=1e-3, params=params, settle=0)
+    s = stepped_sine.SweepSettings(fmin=3.0, fmax=3.2, df=0.1, dwell=4.0, dt=1e-3, params=params, settle=0)
     with pytest.raises(fc.DivergenceError, match="diverged"):
-        sweep.run_sweep(s)
+        stepped_sine.run_sweep(s)
 
 
 def test_bifurcate_reports_the_diverged_values_and_keeps_the_rest(tmp_path, capsys):

@@ -20,7 +20,7 @@ import pytest
 from scipy.integrate import solve_ivp
 from scipy.linalg import expm
 
-from analysis.lyapunov import (
+from analysis.exponents import (
     BITS_PER_NAT,
     LyapunovResult,
     SpectrumResult,
@@ -176,7 +176,7 @@ def test_lorenz_spectrum():
     assert np.all(r.stderr < 0.03)
     assert r.running.shape == (50_000, 3)
     np.testing.assert_allclose(r.running[-1], r.exponents, rtol=1e-12)
-    assert "nats" in r.units and "bits" in r.units_bits
+    assert "nats" in r.units and "bits" in r.units
     # the sum is the average of log|det J| per unit time; for the RK4 map it
     # equals the trace -(sigma+1+beta) up to the O(h^4) integrator error
     # (measured 7.5e-6 relative at h = 0.01)

@@ -14,16 +14,18 @@ import numpy as np
 import pytest
 
 import fullcar_mj as fc
-from analysis import lyapunov as alyap
-from fullcar_mj import lyap
-from fullcar_mj.lyapunov import PAPER_WOLF_BITS
+from analysis import exponents as alyap
+from fullcar_mj import engine
+from fullcar_mj.jobs import exponents as lyap
+from fullcar_mj.jobs.paper import WOLF_BITS as PAPER_WOLF_BITS
+from fullcar_mj.reference import OdeTangent
 
 P = fc.Params()
 CHAOTIC, PERIODIC = fc.Road(alpha=58.0), fc.Road(alpha=180.0)
 
 
 def _settled(road, periods=100):
-    pm = lyap.period_map(P, road)
+    pm = engine.period_map(P, road)
     X = np.zeros((1, 14))
     for _ in range(periods):
         X = pm(X)
@@ -36,7 +38,7 @@ def on_attractor():
 
 
 def test_period_map_is_one_forcing_period_of_mujoco_at_absolute_time():
-    pm = lyap.period_map(P, CHAOTIC)
+    pm = engine.period_map(P, CHAOTIC)
     X = np.zeros((2, 14))
     for _ in range(10):
         X = pm(X)
@@ -47,7 +49,7 @@ def test_period_map_is_one_forcing_period_of_mujoco_at_absolute_time():
     np.testing.assert_array_equal(X[0], X[1])  # identical rows give identical results
     # starting at t0 = 5 T continues the same trajectory (road phase from absolute time)
     mid = fc.simulate(P, CHAOTIC, periods=5).state[-1]
-    pm2 = lyap.period_map(P, CHAOTIC, t0=5 * CHAOTIC.period)
+    pm2 = engine.period_map(P, CHAOTIC, t0=5 * CHAOTIC.period)
     Y = mid[None]
     for _ in range(5):
         Y = pm2(Y)
@@ -61,7 +63,7 @@ def test_mujoco_fd_tangent_map_agrees_with_the_ode_variational_rk4(on_attractor,
     <= 3.4e-8 of max|J| over 15 periods; a difference straddling a damper switch is O(eps))."""
     x, t0 = on_attractor[alpha]
     road = fc.Road(alpha=float(alpha))
-    mt, ot = lyap.MujocoTangent(P, road, t0=t0), lyap.OdeTangent(P, road, t0=t0)
+    mt, ot = engine.MujocoTangent(P, road, t0=t0), OdeTangent(P, road, t0=t0)
     for _ in range(3):
         y1, J1 = mt(x)
         y2, J2 = ot(x)
@@ -78,8 +80,8 @@ def test_qr_spectra_of_mujoco_and_ode_agree_on_the_same_trajectory(on_attractor,
     much more closely than their statistical error; tolerance 1e-5 1/s (FD error ~1e-8 relative)."""
     x, t0 = on_attractor[alpha]
     road = fc.Road(alpha=float(alpha))
-    s1 = alyap.lyapunovspectrum(lyap.MujocoTangent(P, road, t0=t0), x, road.period, periods, n_segments=2)
-    s2 = alyap.lyapunovspectrum(lyap.OdeTangent(P, road, t0=t0), x, road.period, periods, n_segments=2)
+    s1 = alyap.lyapunovspectrum(engine.MujocoTangent(P, road, t0=t0), x, road.period, periods, n_segments=2)
+    s2 = alyap.lyapunovspectrum(OdeTangent(P, road, t0=t0), x, road.period, periods, n_segments=2)
     assert s1.ok and s2.ok
     np.testing.assert_allclose(s1.exponents, s2.exponents, rtol=0, atol=1e-5)
     # phase-volume contraction: every exponent finite, the sum strongly negative (damping)
@@ -102,10 +104,10 @@ def test_lockstep_many_equals_analysis_lyapunov_per_point():
     roads = [fc.Road(alpha=a) for a in (58.0, 180.0)]
     many = lyap.lambda1_many(P, roads, transient=10, periods=40, keep=5)
     for i, r in enumerate(roads):
-        one = alyap.lyapunov(lyap.period_map(P, r), np.zeros(14), r.period, 40, transient=10)
+        one = alyap.lyapunov(engine.period_map(P, r), np.zeros(14), r.period, 40, transient=10)
         assert many.lambda1[i] == pytest.approx(one.lambda1, abs=1e-12)
         assert many.stderr[i] == pytest.approx(one.stderr, abs=1e-12)
-    assert many.strobe.shape == (2, 5, 14) and np.all(np.isfinite(many.strobe))
+    assert many.states.shape == (2, 5, 14) and np.all(np.isfinite(many.states))
     assert many.ok.all()
 
 
@@ -119,8 +121,8 @@ def test_degenerate_input_gives_clear_errors():
     with pytest.raises(fc.ParameterError, match="engine"):
         lyap.lambda1(P, CHAOTIC, transient=0, duration=10, engine="euler")
     with pytest.raises(fc.ParameterError, match="eps"):
-        lyap.MujocoTangent(P, CHAOTIC, eps=0.0)
-    pm = lyap.period_map(P, CHAOTIC)
+        engine.MujocoTangent(P, CHAOTIC, eps=0.0)
+    pm = engine.period_map(P, CHAOTIC)
     with pytest.raises(fc.ParameterError, match=r"\(k, 14\)"):
         pm(np.zeros(14))
     with pytest.raises(fc.ParameterError, match="finite"):
@@ -128,13 +130,13 @@ def test_degenerate_input_gives_clear_errors():
     # a run that blows up (cubic tire from 0.5 m, as in test_model) raises DivergenceError
     X = np.zeros((2, 14))
     X[:, 3] = 0.5
-    blow = lyap.period_map(fc.Params(n_tf=3.0), CHAOTIC)
+    blow = engine.period_map(fc.Params(n_tf=3.0), CHAOTIC)
     with pytest.raises(fc.DivergenceError, match="n_tf"):
         for _ in range(20):
             X = blow(X)
     res = lyap.lambda1_many(P, [CHAOTIC, CHAOTIC], transient=0, periods=20,
                             q0=np.array([[0.0] * 7, [np.nan] * 7]))
-    assert np.isfinite(res.lambda1[0]) and np.isnan(res.lambda1[1]) and res.reasons[1]
+    assert np.isfinite(res.lambda1[0]) and np.isnan(res.lambda1[1]) and res.reason[1]
 
 
 def _cli(module, *args, cwd):

@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 import fullcar_mj as fc
-from fullcar_mj import callback, ode
+from fullcar_mj.engine import callback, linearize, natural_frequencies
 from fullcar_mj.model import build_model, qpos_from_public
-from fullcar_mj.simulation import linearize, natural_frequencies
+from fullcar_mj.reference import ode
 
 
 @pytest.mark.parametrize("kinematics", ["paper", "rigid"])
@@ -257,9 +257,9 @@ def test_a_diverging_run_is_reported_not_reset():
         fc.simulate(p, fc.Road(), periods=20, q0=q0)
     assert e.value.values["n_tf"] == 3.0 and 0 < e.value.time < 20 / 3.2
     res = fc.strobe([p, fc.Params()], fc.Road(), periods=20, keep=5, q0=q0)
-    assert list(res.diverged) == [True, False]
+    assert list(~res.ok) == [True, False]
     assert np.isnan(res.q[0]).all() and np.isfinite(res.q[1]).all()
-    assert "n_tf" in res.reasons[0] and res.reasons[1] == ""
+    assert "n_tf" in res.reason[0] and res.reason[1] == ""
 
 
 def test_the_simulation_model_without_visual_geoms_steps_bit_for_bit_the_same():

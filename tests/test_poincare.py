@@ -8,7 +8,7 @@ import pytest
 from scipy.integrate import solve_ivp
 from scipy.interpolate import CubicHermiteSpline
 
-from analysis.poincare import Section, accel_estimate, hermite_eval, poincaresos, stroboscopic
+from analysis.sections import Section, accel_estimate, arrays, hermite_eval, poincaresos, stroboscopic
 
 # ----------------------------------------------------------------------------- linear forced oscillator
 
@@ -197,29 +197,25 @@ def test_never_crossed_level_raises_with_range():
 # ----------------------------------------------------------------------------- trajectory objects
 
 
-def test_accepts_trajectory_object():
+def test_trajectory_objects_through_arrays():
     t = np.arange(0.0, 30.0, 0.02)
     q = np.stack([np.cos(t + i) for i in range(7)], axis=1)
     qdot = np.stack([-np.sin(t + i) for i in range(7)], axis=1)
     traj = SimpleNamespace(t=t, q=q, qdot=qdot)
-    a = stroboscopic(traj, 2 * math.pi, 0.5, t_start=1.0)
+    a = stroboscopic(*arrays(traj), 2 * math.pi, 0.5, t_start=1.0)
     b = stroboscopic(t, q, qdot, 2 * math.pi, 0.5, t_start=1.0)
-    c = stroboscopic(traj, period=2 * math.pi, t0=0.5, t_start=1.0)
-    for s in (a, c):
-        assert np.array_equal(s.x, b.x) and np.array_equal(s.t, b.t)
+    assert np.array_equal(a.x, b.x) and np.array_equal(a.t, b.t)
     assert a.x.shape[1] == 7 and isinstance(a, Section)
-    s1 = poincaresos(traj, 3, 0.0, -1, of="v")
+    s1 = poincaresos(*arrays(traj), 3, 0.0, -1, of="v")
     s2 = poincaresos(t, q, qdot, 3, 0.0, -1, of="v")
-    s3 = poincaresos(traj, coord=3, direction=-1, of="v")
-    s4 = poincaresos(traj, 3, direction=-1, of="v")
-    for s in (s1, s3, s4):
-        assert np.array_equal(s.t, s2.t)
-    assert poincaresos(traj, coord=3, of="v").t.size > 0
+    assert np.array_equal(s1.t, s2.t) and s1.t.size > 0
     # a Section is itself a (t, x, v) object
     dense = Section(t=t, x=q, v=qdot, k=np.arange(t.size))
-    assert np.array_equal(poincaresos(dense, 0, 0.0, 0).t, poincaresos(t, q, qdot, 0, 0.0, 0).t)
+    assert np.array_equal(poincaresos(*arrays(dense), 0, 0.0, 0).t, poincaresos(t, q, qdot, 0, 0.0, 0).t)
+    with pytest.raises(TypeError, match="neither"):
+        arrays(SimpleNamespace(t=t, q=q))
     with pytest.raises(TypeError):
-        poincaresos(traj, 3, 0.0, -1, level=0.0)
+        stroboscopic(traj, 2 * math.pi)  # the section functions take arrays only
 
 
 # ----------------------------------------------------------------------------- bad input

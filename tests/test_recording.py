@@ -11,10 +11,10 @@ import pytest
 import rerun as rr
 
 import fullcar_mj as fc
-from analysis.poincare import stroboscopic
+from analysis.sections import arrays, stroboscopic
 from analysis.recording import MARKER as READER_MARKER
 from analysis.recording import load_points, load_trajectory, read_entities
-from fullcar_mj import recording
+from fullcar_mj.jobs import rerun_log as recording
 from fullcar_mj.model import build_model, qpos_from_public
 
 RERUN = Path(sys.executable).parent / "rerun"
@@ -31,7 +31,7 @@ def rrd(traj, tmp_path_factory):
     path = tmp_path_factory.mktemp("rrd") / "traj.rrd"
     with recording.open_recording(path, meta={"job": "test", "road": ROAD.asdict()}) as rec:
         recording.log_trajectory(rec, traj)
-        sec = stroboscopic(traj, ROAD.period, t0=0.0)
+        sec = stroboscopic(*arrays(traj), ROAD.period, 0.0)
         recording.log_poincare(rec, sec.x, sec.v)
     return path
 
@@ -81,7 +81,7 @@ def test_rrd_verify_accepts_trajectory_poincare_and_bifurcation_files(rrd, tmp_p
 
 
 def test_poincare_points_round_trip_to_float32(traj, rrd):
-    sec = stroboscopic(traj, ROAD.period, t0=0.0)
+    sec = stroboscopic(*arrays(traj), ROAD.period, 0.0)
     pts = load_points(rrd)
     for j, c in enumerate(fc.COORDINATES):
         np.testing.assert_allclose(pts[c], np.stack([sec.x[:, j], sec.v[:, j]], 1).astype(np.float32), rtol=0, atol=0)
@@ -157,7 +157,7 @@ def test_logged_wheels_and_road_patches_follow_the_trajectory(traj, rrd):
 def test_section_of_a_rollout_equals_strobe():
     periods = 40
     tr = fc.simulate(fc.Params(), ROAD, periods=periods)
-    sec = stroboscopic(tr, ROAD.period, t0=0.0, t_start=ROAD.period * (periods - 10 + 0.5))
+    sec = stroboscopic(*arrays(tr), ROAD.period, 0.0, t_start=ROAD.period * (periods - 10 + 0.5))
     res = fc.strobe(fc.Params(), ROAD, periods=periods, keep=10)
     np.testing.assert_allclose(sec.t, res.t[0], rtol=0, atol=1e-12)
     np.testing.assert_allclose(sec.x, res.q[0], rtol=0, atol=1e-12)

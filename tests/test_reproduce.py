@@ -9,11 +9,12 @@ import numpy as np
 import pytest
 
 from fullcar_mj import reproduce, sweep
-from fullcar_mj.errors import ParameterError
-from fullcar_mj.lyapunov import PAPER_WOLF_BITS
-from fullcar_mj.params import COORDINATES
+from fullcar_mj.engine.stepped_sine import SweepResult
+from fullcar_mj.jobs import claims, paper, stages
+from fullcar_mj.jobs.paper import WOLF_BITS as PAPER_WOLF_BITS
+from fullcar_mj.model import COORDINATES, MODEL_PATH, ParameterError
 
-N_CLAIMS = len(sweep.PAPER_FEATURES) + len(reproduce.PAPER_ALPHA_BANDS) + 1 + 1 + 1 + len(COORDINATES)
+N_CLAIMS = len(paper.FEATURES) + len(paper.ALPHA_BANDS) + 1 + 1 + 1 + len(COORDINATES)
 
 
 @pytest.fixture(scope="module")
@@ -31,7 +32,7 @@ def _claims(out):
 def test_every_claim_row_is_filled_from_computed_data(smoke):
     meta, rows = _claims(smoke)
     assert len(rows) == N_CLAIMS
-    assert meta["absent"] == [] and set(meta["stages"]) == set(reproduce.STAGES)
+    assert meta["absent"] == [] and set(meta["stages"]) == set(stages.STAGES)
     for r in rows:
         for k, v in r.items():
             assert isinstance(v, str) and v.strip(), (k, r)
@@ -42,7 +43,7 @@ def test_every_claim_row_is_filled_from_computed_data(smoke):
     with open(smoke / "cache/fig3/comparison.csv", newline="") as f:
         paper_rows = [c for c in csv.DictReader(f) if c["paper_hz"]]
     fig3 = [r for r in rows if r["figure"] == "Fig. 3"]
-    assert len(fig3) == len(paper_rows) == len(sweep.PAPER_FEATURES)
+    assert len(fig3) == len(paper_rows) == len(paper.FEATURES)
     for r, c in zip(fig3, paper_rows):
         assert r["paper"] == f"{c['paper_hz']} Hz"
         if c["found_hz"]:
@@ -52,7 +53,7 @@ def test_every_claim_row_is_filled_from_computed_data(smoke):
     with np.load(smoke / "cache/fig4/bifurcation.npz") as z:
         values, labels = z["values"], z["label"].astype(str)
     nonper = np.isin(labels, ("chaotic", "quasi-periodic"))
-    for r, (lo, hi) in zip([r for r in rows if r["figure"] == "Fig. 4"], reproduce.PAPER_ALPHA_BANDS):
+    for r, (lo, hi) in zip([r for r in rows if r["figure"] == "Fig. 4"], paper.ALPHA_BANDS):
         inside = (values >= lo) & (values <= hi)
         assert r["reading"].startswith(f"{nonper[inside].mean():.0%} of the {inside.sum()} values")
 
@@ -74,7 +75,7 @@ def test_every_claim_row_is_filled_from_computed_data(smoke):
 def test_report_has_every_figure_and_the_table(smoke):
     text = (smoke / "REPORT.md").read_text()
     _, rows = _claims(smoke)
-    for name in reproduce.STAGES:
+    for name in stages.STAGES:
         png = smoke / f"{name}.png"
         assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
         assert f"]({name}.png)" in text
@@ -85,16 +86,16 @@ def test_report_has_every_figure_and_the_table(smoke):
 
 
 def test_stages_are_cached_by_their_inputs(smoke, capsys, monkeypatch):
-    before = {n: (smoke / "cache" / n / "stage.json").read_text() for n in reproduce.STAGES}
+    before = {n: (smoke / "cache" / n / "stage.json").read_text() for n in stages.STAGES}
     assert reproduce.main(["--fidelity", "smoke", "--out", str(smoke)]) == 0
-    assert capsys.readouterr().out.count("inputs unchanged: cached") == len(reproduce.STAGES)
-    assert before == {n: (smoke / "cache" / n / "stage.json").read_text() for n in reproduce.STAGES}
+    assert capsys.readouterr().out.count("inputs unchanged: cached") == len(stages.STAGES)
+    assert before == {n: (smoke / "cache" / n / "stage.json").read_text() for n in stages.STAGES}
 
     # another time window for Fig. 7: that stage, and only it, runs again
-    monkeypatch.setitem(reproduce.FIDELITIES["smoke"], "fig7", ["--start", "10", "--stop", "12"])
+    monkeypatch.setitem(stages.FIDELITIES["smoke"], "fig7", ["--start", "10", "--stop", "12"])
     assert reproduce.main(["--fidelity", "smoke", "--out", str(smoke)]) == 0
     log = capsys.readouterr().out
-    assert log.count("inputs unchanged: cached") == len(reproduce.STAGES) - 1
+    assert log.count("inputs unchanged: cached") == len(stages.STAGES) - 1
     assert "[fig7] done" in log
     with np.load(smoke / "cache/fig7/timeresponse.npz") as z:
         assert z["t"][-1] == pytest.approx(12.0, abs=0.01)
@@ -125,9 +126,9 @@ def test_bad_input_names_the_option(argv, name, tmp_path):
 def test_an_interrupted_sweep_stage_resumes_bit_for_bit(smoke, tmp_path, capsys):
     """A fig3 stage that stopped part-way (status 'started' and a checkpoint) continues with --resume
     and ends with the same response as the uninterrupted run."""
-    stage, folder = reproduce.STAGES["fig3"], tmp_path / "cache" / "fig3"
-    argv = reproduce.stage_argv("fig3", "smoke", [])
-    fp = reproduce.fingerprint(stage, argv, str(reproduce.MODEL_PATH))
+    stage, folder = stages.STAGES["fig3"], tmp_path / "cache" / "fig3"
+    argv = stages.stage_argv("fig3", "smoke", [])
+    fp = stages.fingerprint(stage, argv, str(MODEL_PATH))
     folder.mkdir(parents=True)
     (folder / "stage.json").write_text(json.dumps({"status": "started", "fingerprint": fp}))
     assert sweep.main(argv + ["--out", str(folder), "--stop-after", "20", "--checkpoint-every", "5"]) == 0
@@ -137,14 +138,14 @@ def test_an_interrupted_sweep_stage_resumes_bit_for_bit(smoke, tmp_path, capsys)
     with np.load(folder / "sweep.npz") as a, np.load(smoke / "cache/fig3/sweep.npz") as b:
         ma, mb = json.loads(str(a["meta"])), json.loads(str(b["meta"]))
         assert ma["complete"] and ma["done"] == mb["done"] == ma["n_steps"] > 20
-        for k in sweep.SweepResult.ARRAYS:
+        for k in SweepResult.ARRAYS:
             np.testing.assert_array_equal(a[k], b[k], err_msg=k)
 
 
 def test_every_stage_output_names_the_command_that_made_it(smoke):
     data = {"fig3": "sweep.npz", "fig4": "bifurcation.npz", "fig5": "lyapunov_alpha.npz",
             "fig6": "poincare.npz", "fig7": "timeresponse.npz"}
-    for name in reproduce.STAGES:
+    for name in stages.STAGES:
         folder = smoke / "cache" / name
         record = json.loads((folder / "stage.json").read_text())
         if name == "lyapunov":
@@ -166,7 +167,7 @@ def test_simultaneity_counts_alpha_where_coordinates_disagree():
     q[1] = rng.normal(size=(100, 7))
     q[2] = q[0]
     q[2, :, 4] = rng.normal(size=100)
-    c = reproduce._simultaneity_claim(np.array([10.0, 20.0, 30.0]), q)
+    c = claims.simultaneity_claim(np.array([10.0, 20.0, 30.0]), q)
     assert c.ours.startswith("all seven periodic or all non-periodic at 2 of 3 values")
     assert c.difference == "1 values disagree" and "alpha [deg]: 30 " in c.reading
     assert c.status == "differs"

@@ -7,8 +7,7 @@ import numpy as np
 import pytest
 from scipy.optimize import brentq
 
-from analysis.poincare import stroboscopic
-from analysis.response import Jump, Region, find_jumps, find_regions, strobe_period, strobe_spread
+from analysis.frequency_response import Jump, Region, find_jumps, find_regions, strobe_spread
 
 # ----------------------------------------------------------------------------- Duffing: harmonic balance
 # x'' + 2 zeta x' + x + gamma x^3 = F cos(Omega t).  With these values the nonlinearity at the upper
@@ -222,20 +221,11 @@ def test_period_two_band_found_with_bounds():
     assert find_regions(f, spread[:] * 0, amp) == []
 
 
-def test_strobe_period_and_spread_from_sections():
-    om = 1.7
-    t = np.arange(0.0, 40 * 2 * math.pi / om, 0.041)
-    x = np.cos(om * t) + 0.3 * np.cos(om * t / 2)
-    v = -om * np.sin(om * t) - 0.15 * om * np.sin(om * t / 2)
-    sec = stroboscopic(t, x, v, 2 * math.pi / om, t_start=20 * 2 * math.pi / om)
-    pts = np.c_[sec.x, sec.v]
-    assert strobe_period(pts) == 2
-    assert abs(strobe_spread(sec.x) - 0.6) < 1e-6
-    # period-1 and quasi-periodic
-    assert strobe_period(np.ones((10, 2))) == 1 and strobe_spread(np.ones(10)) == 0.0
-    k = np.arange(40)
-    assert strobe_period(np.cos(2 * math.pi * math.sqrt(2) * k)) == 0
-    assert strobe_period(np.tile([1.0, 2.0, 3.0], 5)) == 3
+def test_strobe_spread():
+    # period-2 strobe points alternating 1.3 / 0.7 (and their rates): the spread is the larger range
+    pts = np.c_[np.tile([1.3, 0.7], 10), np.tile([0.1, -0.2], 10)]
+    assert strobe_spread(pts) == pytest.approx(0.6, abs=1e-15)
+    assert strobe_spread(np.ones(10)) == 0.0
 
 
 # ----------------------------------------------------------------------------- bad input
@@ -268,7 +258,5 @@ def test_bad_input_raises_value_error():
         find_regions(f, a, a, period=np.ones(3, dtype=int))
     with pytest.raises(ValueError, match="min_steps"):
         find_regions(f, a, a, min_steps=0)
-    with pytest.raises(ValueError, match="max_period"):
-        strobe_period(a, max_period=0)
     with pytest.raises(ValueError, match="finite"):
         find_jumps(f, np.r_[a[:-1], np.nan])

@@ -7,9 +7,11 @@ import json
 import numpy as np
 import pytest
 
-from fullcar_mj import cli, ode, sweep
-from fullcar_mj.model import public_from_qpos
-from fullcar_mj.params import COORDINATES, Params, Road
+from fullcar_mj import sweep
+from fullcar_mj.engine import stepped_sine
+from fullcar_mj.jobs import cli, paper
+from fullcar_mj.model import COORDINATES, Params, Road, public_from_qpos
+from fullcar_mj.reference import ode
 
 TINY = ["--fmin", "5.0", "--fmax", "5.2", "--df", "0.1", "--dwell", "1.5"]
 
@@ -29,9 +31,10 @@ def load(path):
 
 def test_road_phase_is_continuous_across_frequency_steps():
     # a dwell of 1.37 s is not a whole number of periods, so psi0 changes from step to step
-    s = sweep.SweepSettings(fmin=5.0, fmax=5.3, df=0.1, dwell=1.37, dt=1e-3, settle=0,
+    s = stepped_sine.SweepSettings(fmin=5.0, fmax=5.3, df=0.1, dwell=1.37, dt=1e-3, settle=0,
                             road=Road(psi0=0.3))
-    res, state, _ = sweep.run_sweep(s)
+    ck = stepped_sine.run_sweep(s)
+    res, state = ck.result, ck.state
     assert res.complete
     for d in range(2):
         psi0 = res.psi0[d]
@@ -58,7 +61,7 @@ def test_road_phase_is_continuous_across_frequency_steps():
 
 
 def test_strobe_instants_fall_on_steps():
-    s = sweep.SweepSettings(fmin=2.5, fmax=6.0, df=0.01, dwell=20.0, dt=1e-3)
+    s = stepped_sine.SweepSettings(fmin=2.5, fmax=6.0, df=0.01, dwell=20.0, dt=1e-3)
     f = s.frequencies
     assert f[0] == 2.5 and f[-1] == 6.0 and f.size == 351 and f[101] == 3.51
     nper = s.steps_per_period(f)
@@ -81,7 +84,7 @@ def test_resume_equals_an_uninterrupted_run_bit_for_bit(tmp_path):
     assert run_cli(grid + ["--out", str(tmp_path / "full")]) == 0
     part = tmp_path / "part"
     assert run_cli(grid + ["--out", str(part), "--stop-after", "3"]) == 0
-    ck = load(part / sweep.CHECKPOINT)
+    ck = load(part / stepped_sine.CHECKPOINT_FILE)
     assert int(ck["done"]) == 3 and json.loads(str(ck["meta"]))["complete"] is False
     assert not (part / "jumps.csv").exists() and (part / "sweep.npz").exists()
     assert run_cli(grid + ["--out", str(part), "--resume", "--threads", "1"]) == 0
@@ -119,7 +122,7 @@ def test_ctrl_c_keeps_finished_dwells_and_resume_continues_exactly(tmp_path, mon
     with monkeypatch.context() as mp:
         mp.setattr(cli, "progress", _Interrupt(2 * 3 + 1))  # settle + 2 dwells, then half a dwell
         assert run_cli(grid + ["--out", str(out)]) == 130
-    ck = load(out / sweep.CHECKPOINT)
+    ck = load(out / stepped_sine.CHECKPOINT_FILE)
     assert int(ck["done"]) == 2
     partial = load(out / "sweep.npz")
     assert np.isfinite(partial["amp"][:, :2]).all() and np.isnan(partial["amp"][:, 2:]).all()
@@ -156,8 +159,8 @@ def test_linear_car_sweep_equals_its_analytic_frequency_response():
     road = Road(A=0.002)
     # 24 s dwells: the slowest mode decays as exp(-0.92 t), so the 12 s first half leaves ~2e-5 of
     # the step change; a peak sampled every step (>= 125 per period) is low by <= (pi/125)^2/2 = 3.2e-4
-    s = sweep.SweepSettings(fmin=0.8, fmax=8.0, df=1.2, dwell=24.0, dt=1e-3, params=params, road=road)
-    res, _, _ = sweep.run_sweep(s)
+    s = stepped_sine.SweepSettings(fmin=0.8, fmax=8.0, df=1.2, dwell=24.0, dt=1e-3, params=params, road=road)
+    res = stepped_sine.run_sweep(s).result
     for d in range(2):
         want = linear_amplitudes(params, road, res.f[d])  # measured: within 7e-5 (max|x|), 3e-4 (max x)
         np.testing.assert_allclose(res.amp[d], want, rtol=4e-4)
@@ -178,7 +181,7 @@ def test_cli_end_to_end_on_a_tiny_grid(tmp_path, capsys):
     assert run_cli(TINY + ["--alpha", "60", "--out", str(out)]) == 0
     stdout = capsys.readouterr().out
     assert "Comparison with the paper" in stdout and "3.51" in stdout
-    for name in ("sweep.npz", "sweep.png", "jumps.csv", "regions.csv", "comparison.csv", sweep.CHECKPOINT):
+    for name in ("sweep.npz", "sweep.png", "jumps.csv", "regions.csv", "comparison.csv", stepped_sine.CHECKPOINT_FILE):
         assert (out / name).is_file(), name
     z = load(out / "sweep.npz")
     meta = json.loads(str(z["meta"]))
@@ -197,7 +200,7 @@ def test_cli_end_to_end_on_a_tiny_grid(tmp_path, capsys):
     assert all(r[0] in ("up", "down") and r[1] in COORDINATES for r in rows[1:])
     with open(out / "comparison.csv") as f:
         rows = list(csv.DictReader(f))
-    assert len([r for r in rows if r["paper_hz"]]) == len(sweep.PAPER_FEATURES)
+    assert len([r for r in rows if r["paper_hz"]]) == len(paper.FEATURES)
     assert {r["status"] for r in rows} <= {"match", "weak", "overlap", "missing", "outside", "extra"}
     png = (out / "sweep.png").read_bytes()
     assert png.startswith(b"\x89PNG") and b"fullcar_mj.sweep" in png
@@ -278,8 +281,8 @@ def test_resume_of_a_finished_sweep_rewrites_the_same_outputs(tmp_path):
 def test_paper_jumps_on_a_coarse_grid():
     """Fig. 3's main jumps on a coarse quick grid (0.02 Hz, 10 s per step): z_s up at 3.51 and
     3.91 Hz, theta and z_fl down at 3.55 Hz, z_s down at 4.76 and 2.92 Hz (docs/sweep.md)."""
-    s = sweep.SweepSettings(fmin=2.8, fmax=4.9, df=0.02, dwell=10.0, dt=1e-3)
-    res, _, _ = sweep.run_sweep(s)
+    s = stepped_sine.SweepSettings(fmin=2.8, fmax=4.9, df=0.02, dwell=10.0, dt=1e-3)
+    res = stepped_sine.run_sweep(s).result
 
     def near(d, c, f0, tol=0.1):
         return [j for j in res.jumps(d, c) if abs(j.f_mid - f0) <= tol]

@@ -17,7 +17,7 @@ import dataclasses
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from .params import Params, Road
+from ..model import Params, Road
 
 # corner order fl, fr, rl, rr
 _SIGMA = np.array([1.0, -1.0, 1.0, -1.0])

@@ -1,33 +1,31 @@
 """Lyapunov-exponent estimators (engine-agnostic: numpy + scipy only).
 
-Three estimators, one function per concept (DynamicalSystems.jl vocabulary,
-``scipy.integrate.solve_ivp`` calling style):
+One function per concept (DynamicalSystems.jl vocabulary, ``scipy.integrate.solve_ivp`` calling
+style):
 
-* :func:`lyapunov` -- largest exponent by Benettin's two-trajectory method
-  (reference + perturbed trajectory, renormalised to ``d0``).
-* :func:`lyapunovspectrum` -- the ``k`` largest exponents by QR
-  re-orthonormalisation of products of tangent maps (Benettin et al. 1980,
-  Shimada & Nagashima 1979).
-* :func:`wolf` -- Wolf et al. (1985) fixed-evolution-time estimate of the
-  largest exponent from one scalar time series (delay embedding).
+* :func:`lyapunov` -- largest exponent by Benettin's two-trajectory method (reference + perturbed
+  trajectory, renormalised to ``d0``);
+* :func:`lyapunov_many` -- the same for many systems advanced in lockstep by one batched step
+  (a simulator that steps all of them in one call); :func:`lyapunov` is its one-system case;
+* :func:`lyapunovspectrum` -- the ``k`` largest exponents by QR re-orthonormalisation of products
+  of tangent maps (Benettin et al. 1980, Shimada & Nagashima 1979);
+* :func:`wolf` -- Wolf et al. (1985) fixed-evolution-time estimate of the largest exponent from one
+  scalar time series (delay embedding).
 
 Units
 -----
-All exponents are returned both in *nats per unit of* ``dt`` (field
-``lambda1`` / ``exponents``; 1/s when ``dt`` is in seconds, "per iteration"
-for maps with ``dt = 1``) and in *bits per unit of* ``dt`` (``*_bits``;
-Wolf's unit, bits/s).  ``1 bit = ln 2 nats``: ``lambda_bits =
-lambda_nats / ln 2``.  Every result carries a ``units`` string.
+Exponents are stored in *nats per unit of* ``dt`` (``lambda1``, ``exponents``: 1/s when ``dt`` is
+in seconds, "per iteration" for maps with ``dt = 1``); ``*_bits`` properties give *bits per unit
+of* ``dt`` (Wolf's unit, bits/s): ``1 bit = ln 2 nats``. Every result carries a ``units`` string.
 
 Degenerate situations never produce a silent number: invalid parameters raise
-:class:`ValueError` naming the parameter and its allowed range; numerical
-break-down during the run (separation underflow to exactly 0, non-finite
-states) returns NaN exponents with a non-empty ``reason`` field.
-
-See ``docs/lyapunov.md`` for method notes and the choice of tolerances.
+:class:`~analysis.validate.ParameterError` (a ValueError) naming the parameter and its allowed
+range; numerical break-down during the run (separation underflow to exactly 0, non-finite states)
+gives NaN exponents with a non-empty ``reason`` (``ok`` is False). See ``docs/lyapunov.md``.
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 from typing import Callable, Optional
@@ -35,16 +33,18 @@ from typing import Callable, Optional
 import numpy as np
 from scipy.spatial import cKDTree
 
-from ._validate import positive_finite
+from .validate import ParameterError, integer, positive_finite
 
 __all__ = [
     "BITS_PER_NAT",
     "to_bits",
     "to_nats",
     "LyapunovResult",
+    "ManyLyapunovResult",
     "SpectrumResult",
     "WolfResult",
     "lyapunov",
+    "lyapunov_many",
     "lyapunovspectrum",
     "wolf",
 ]
@@ -52,8 +52,7 @@ __all__ = [
 #: Number of bits in one nat (1/ln 2 ~= 1.4427).
 BITS_PER_NAT: float = 1.0 / math.log(2.0)
 
-_UNITS_NATS = "nats per unit of dt (1/s when dt is in seconds; per iteration for maps with dt=1)"
-_UNITS_BITS = "bits per unit of dt (bits/s when dt is in seconds)"
+UNITS = "nats per unit of dt (1/s when dt is in seconds; per iteration for maps with dt=1); *_bits: bits"
 
 
 def to_bits(x):
@@ -67,21 +66,40 @@ def to_nats(x):
 
 
 # --------------------------------------------------------------------------
-# result objects
+# result objects: ok / reason / units, exponents in nats, bits derived
 # --------------------------------------------------------------------------
+@dataclass(frozen=True, kw_only=True)
+class _Estimate:
+    """What every exponent result shares: ``units``, ``reason`` (empty on success), ``ok``, and
+    ``*_bits`` views of the nats fields ``lambda1`` and ``stderr``."""
+
+    units: str = UNITS
+    reason: str = ""
+
+    @property
+    def ok(self) -> bool:
+        return self.reason == "" and bool(np.all(np.isfinite(self.lambda1)))
+
+    @property
+    def lambda1_bits(self):
+        return to_bits(self.lambda1)
+
+    @property
+    def stderr_bits(self):
+        return to_bits(self.stderr)
+
+
 @dataclass(frozen=True)
-class LyapunovResult:
+class LyapunovResult(_Estimate):
     """Result of :func:`lyapunov` (largest exponent, two-trajectory method).
 
     Attributes
     ----------
     lambda1 : float
         Largest exponent in nats per unit of ``dt`` (1/s). NaN on failure.
-    lambda1_bits : float
-        Same in bits per unit of ``dt`` (bits/s).
-    stderr, stderr_bits : float
-        Standard error from the spread of the ``n_segments`` consecutive
-        segment estimates, ``std(ddof=1) / sqrt(n_segments)``.
+    stderr : float
+        Standard error from the spread of the ``n_segments`` consecutive segment estimates,
+        ``std(ddof=1) / sqrt(n_segments)``.
     running : ndarray, shape (m,)
         Running estimate (nats per unit of dt) after each renormalisation.
     times : ndarray, shape (m,)
@@ -90,15 +108,12 @@ class LyapunovResult:
         The per-segment estimates (nats per unit of dt).
     n, dt, d0, renorm_every, n_segments, transient : the run parameters.
     units : str
-        Units of ``lambda1``/``stderr``/``running`` (``units_bits`` for bits).
     reason : str
         Empty on success; explanation when the exponent is NaN.
     """
 
     lambda1: float
-    lambda1_bits: float
     stderr: float
-    stderr_bits: float
     running: np.ndarray
     times: np.ndarray
     segments: np.ndarray
@@ -108,45 +123,61 @@ class LyapunovResult:
     renorm_every: int
     n_segments: int
     transient: int
-    units: str = _UNITS_NATS
-    units_bits: str = _UNITS_BITS
-    reason: str = ""
-
-    @property
-    def ok(self) -> bool:
-        return self.reason == "" and bool(np.isfinite(self.lambda1))
 
 
 @dataclass(frozen=True)
-class SpectrumResult:
+class ManyLyapunovResult(_Estimate):
+    """Result of :func:`lyapunov_many`: one largest exponent per system.
+
+    lambda1, stderr (m,): nats per unit of dt, NaN where the system failed; segments
+    (m, n_segments); reason (m,): empty on success; failed_at (m,): the interval in which a system
+    failed (0: it did not); states (m, keep, d): the reference trajectory's states after the last
+    ``keep`` accumulated intervals (NaN for failed systems); dt (m,) the interval of each system.
+    """
+
+    lambda1: np.ndarray
+    stderr: np.ndarray
+    segments: np.ndarray
+    failed_at: np.ndarray
+    states: np.ndarray
+    n: int
+    dt: np.ndarray
+    d0: float
+    renorm_every: int
+    n_segments: int
+    transient: int
+    reason: tuple = dataclasses.field(default=(), kw_only=True)
+
+    @property
+    def ok(self) -> np.ndarray:
+        return np.array([r == "" for r in self.reason]) & np.isfinite(self.lambda1)
+
+
+@dataclass(frozen=True)
+class SpectrumResult(_Estimate):
     """Result of :func:`lyapunovspectrum` (QR method).
 
     Attributes
     ----------
-    exponents, exponents_bits : ndarray, shape (k,)
-        Exponents sorted in descending order (nats resp. bits per unit of dt).
-    stderr, stderr_bits : ndarray, shape (k,)
+    exponents : ndarray, shape (k,)
+        Exponents sorted in descending order (nats per unit of dt).
+    stderr : ndarray, shape (k,)
         Per-exponent standard error from ``n_segments`` consecutive segments.
     running : ndarray, shape (n, k)
-        Running estimates after every interval (columns in the same
-        descending order as ``exponents``).
+        Running estimates after every interval (columns in the same descending order).
     times : ndarray, shape (n,)
-    sum, sum_bits, sum_stderr : float
-        Sum of the ``k`` exponents (for ``k = d`` this is the time-averaged
-        trace of the Jacobian of the flow, i.e. the phase-volume contraction
-        rate) and its segment standard error (nats per unit of dt).
+    sum, sum_stderr : float
+        Sum of the ``k`` exponents (for ``k = d`` the time-averaged trace of the Jacobian of the
+        flow, i.e. the phase-volume contraction rate) and its segment standard error.
     k, d, n, dt, n_segments, transient : run parameters.
-    units, units_bits, reason : as in :class:`LyapunovResult`.
+    units, reason : as in :class:`LyapunovResult`.
     """
 
     exponents: np.ndarray
-    exponents_bits: np.ndarray
     stderr: np.ndarray
-    stderr_bits: np.ndarray
     running: np.ndarray
     times: np.ndarray
     sum: float
-    sum_bits: float
     sum_stderr: float
     k: int
     d: int
@@ -154,13 +185,22 @@ class SpectrumResult:
     dt: float
     n_segments: int
     transient: int
-    units: str = _UNITS_NATS
-    units_bits: str = _UNITS_BITS
-    reason: str = ""
 
     @property
     def lambda1(self) -> float:
         return float(self.exponents[0])
+
+    @property
+    def exponents_bits(self) -> np.ndarray:
+        return to_bits(self.exponents)
+
+    @property
+    def stderr_bits(self) -> np.ndarray:
+        return to_bits(self.stderr)
+
+    @property
+    def sum_bits(self) -> float:
+        return to_bits(self.sum)
 
     @property
     def ok(self) -> bool:
@@ -168,42 +208,33 @@ class SpectrumResult:
 
 
 @dataclass(frozen=True)
-class WolfResult:
+class WolfResult(_Estimate):
     """Result of :func:`wolf` (Wolf et al. 1985 fixed-evolution-time method).
 
     Attributes
     ----------
-    lambda1_bits : float
-        Largest exponent estimate in bits per unit of dt (bits/s; Wolf's unit).
     lambda1 : float
-        Same in nats per unit of dt (1/s).
-    stderr_bits, stderr : float
-        Standard error from 10 consecutive segments of the evolution steps
-        (NaN when fewer than 20 evolution steps).
+        Largest exponent estimate in nats per unit of dt (1/s); ``lambda1_bits`` in Wolf's bits/s.
+    stderr : float
+        Standard error from 10 consecutive segments of the evolution steps (NaN when fewer than 20
+        evolution steps).
     running : ndarray
-        Running estimate (bits per unit of dt) after each evolution interval.
+        Running estimate (bits per unit of dt, Wolf's unit) after each evolution interval.
     times : ndarray
         Accumulated evolution time at each entry of ``running``.
-    n_evolutions : int
-        Number of evolution intervals accumulated.
-    n_replacements : int
-        How many times the neighbour was replaced by a new point.
-    n_kept : int
-        How many times no admissible replacement was found and the evolved
-        neighbour was kept.
+    n_evolutions, n_replacements, n_kept : int
+        Evolution intervals accumulated; replacements of the neighbour by a new point; times no
+        admissible replacement was found and the evolved neighbour was kept.
     dim, tau, evolve, theiler : int
-        Embedding dimension, delay (samples), evolution time (samples),
-        Theiler window (samples).
+        Embedding dimension, delay, evolution time and Theiler window (samples).
     min_scale, max_scale, max_angle : float
         Scale limits (signal units) and orientation limit (rad) actually used.
     attractor_scale : float
         Peak-to-peak extent of the signal (the reference for the defaults).
-    units, units_bits, reason : as in :class:`LyapunovResult`.
+    units, reason : as in :class:`LyapunovResult`.
     """
 
-    lambda1_bits: float
     lambda1: float
-    stderr_bits: float
     stderr: float
     running: np.ndarray
     times: np.ndarray
@@ -219,37 +250,17 @@ class WolfResult:
     max_angle: float
     attractor_scale: float
     dt: float
-    units: str = _UNITS_NATS
-    units_bits: str = _UNITS_BITS
-    reason: str = ""
-
-    @property
-    def ok(self) -> bool:
-        return self.reason == "" and bool(np.isfinite(self.lambda1))
 
 
 # --------------------------------------------------------------------------
 # helpers
 # --------------------------------------------------------------------------
-def _check_int(name, value, minimum):
-    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)):
-        raise ValueError(f"{name} must be an integer >= {minimum}, got {value!r}")
-    value = int(value)
-    if value < minimum:
-        raise ValueError(f"{name} must be an integer >= {minimum}, got {value}")
-    return value
-
-
-def _check_dt(dt):
-    return positive_finite("dt", dt)
-
-
 def _check_state(x0):
     x0 = np.array(x0, dtype=float)
     if x0.ndim != 1 or x0.size == 0:
-        raise ValueError(f"x0 must be a non-empty 1-D state vector, got shape {x0.shape}")
+        raise ParameterError("x0", x0.shape, "a non-empty 1-D state vector (shape (d,))")
     if not np.all(np.isfinite(x0)):
-        raise ValueError("x0 must be finite (contains NaN or inf)")
+        raise ParameterError("x0", "non-finite state", "finite (no NaN or inf)")
     return x0
 
 
@@ -272,9 +283,110 @@ def _make_rng(rng):
     return np.random.default_rng(rng)
 
 
+def _d0_range(x0) -> tuple[float, float, float]:
+    """The admissible (lo, hi] of d0 for a state x0, and its scale max(1, ||x0||)."""
+    scale = max(1.0, float(np.linalg.norm(x0)))
+    return 100 * np.finfo(float).eps * scale, 1e-2 * scale, scale
+
+
+def _counts(n, transient, renorm_every, n_segments) -> tuple[int, int, int, int, int]:
+    n = integer("n", n, 1)
+    transient = integer("transient", transient, 0)
+    renorm_every = integer("renorm_every", renorm_every, 1)
+    n_segments = integer("n_segments", n_segments, 2)
+    if n % renorm_every:
+        raise ParameterError("n", n, f"a multiple of renorm_every = {renorm_every}")
+    m = n // renorm_every
+    if m < 2 * n_segments:
+        raise ValueError(
+            f"n too small: n // renorm_every = {m} renormalisations, need >= 2*n_segments = "
+            f"{2 * n_segments} (increase n or decrease n_segments)"
+        )
+    return n, transient, renorm_every, n_segments, m
+
+
 # --------------------------------------------------------------------------
-# 1. two-trajectory (Benettin) largest exponent
+# 1. two-trajectory (Benettin) largest exponent, one system or many in lockstep
 # --------------------------------------------------------------------------
+def _benettin(step, X0, dt, n, d0, transient, renorm_every, n_segments, rng, keep, progress):
+    """The lockstep Benettin loop behind lyapunov and lyapunov_many: per-interval logs (m, M) of the
+    renormalisations, states, reasons and the interval each failed system failed in."""
+    m_sys, d = X0.shape
+    M = n // renorm_every
+    u = _make_rng(rng).standard_normal(d)
+    u /= np.linalg.norm(u)
+    X = np.empty((m_sys, 2, d))
+    X[:, 0] = X0
+    X[:, 1] = X0 + d0 * u
+    logs = np.zeros((m_sys, M))
+    states = np.full((m_sys, keep, d), np.nan)
+    reasons = [""] * m_sys
+    failed_at = np.zeros(m_sys, np.int64)
+    for i in np.flatnonzero(~np.all(np.isfinite(X0), axis=1)):
+        reasons[i] = "non-finite initial state"
+    for i in np.flatnonzero(np.all(np.isfinite(X0), axis=1)):
+        lo, hi, scale = _d0_range(X0[i])
+        if not lo < d0 <= hi:
+            reasons[i] = (f"d0 = {d0:.3g} is outside (100*eps*scale, 1e-2*scale] = ({lo:.3g}, {hi:.3g}] for "
+                          f"this state (scale = max(1, ||x0||) = {scale:.3g})")
+    active = np.array([i for i in range(m_sys) if not reasons[i]], dtype=np.int64)
+    log_d0 = math.log(d0)
+    count = since = 0
+    for it in range(1, transient + n + 1):
+        if active.size == 0:
+            break
+        Xa = np.array(step(X[active], active), dtype=float)  # own copy: renormalised below
+        if Xa.shape != (active.size, 2, d):
+            raise ValueError(f"step must return an array of shape ({active.size}, 2, {d}), got {Xa.shape}")
+        since += 1
+        in_transient = it <= transient
+        if progress is not None:
+            progress(it)
+        if since < renorm_every and it != transient:
+            X[active] = Xa
+            continue
+        since = 0
+        where = "transient" if in_transient else "accumulation"
+        finite = np.all(np.isfinite(Xa), axis=(1, 2))
+        with np.errstate(invalid="ignore", over="ignore"):
+            delta = Xa[:, 1] - Xa[:, 0]
+            dist = np.linalg.norm(np.where(finite[:, None], delta, 0.0), axis=1)
+        failed = ~finite | ~np.isfinite(dist) | (dist == 0.0)
+        for j in np.flatnonzero(failed):
+            i = active[j]
+            failed_at[i] = it
+            if not finite[j]:
+                reasons[i] = (f"overflow/divergence: non-finite state after interval {it} ({where}); the "
+                              "trajectory diverges or the step failed -- no exponent can be computed")
+            elif not np.isfinite(dist[j]):
+                reasons[i] = f"overflow: separation is non-finite after interval {it}"
+            else:
+                xnorm = float(np.linalg.norm(Xa[j, 0]))
+                if d0 <= 1e3 * np.finfo(float).eps * xnorm:
+                    reasons[i] = (
+                        f"underflow: separation became exactly 0 after interval {it} because d0 = "
+                        f"{d0:.3g} is below the floating-point resolution of the state "
+                        f"(||x|| = {xnorm:.3g}); the state is growing without bound (divergence / "
+                        "imminent overflow) or d0 is too small for this state magnitude")
+                else:
+                    reasons[i] = (
+                        f"underflow: separation became exactly 0 after interval {it}; the perturbed and "
+                        "reference trajectories coincide (contraction below floating-point resolution or a "
+                        "step that collapses states). Increase d0 or decrease renorm_every.")
+        ok = ~failed
+        Xa, delta, dist, active = Xa[ok], delta[ok], dist[ok], active[ok]
+        if not in_transient and active.size:
+            logs[active, count] = np.log(dist) - log_d0
+            if count >= M - keep:
+                states[active, count - (M - keep)] = Xa[:, 0]
+            count += 1
+        Xa[:, 1] = Xa[:, 0] + delta * (d0 / dist)[:, None]
+        X[active] = Xa
+    for i in np.flatnonzero([bool(r) for r in reasons]):
+        states[i] = np.nan
+    return logs, count, states, reasons, failed_at
+
+
 def lyapunov(
     step: Callable[[np.ndarray], np.ndarray],
     x0,
@@ -292,133 +404,71 @@ def lyapunov(
     Parameters
     ----------
     step : callable
-        ``step(X) -> X_next``: advances an array of states ``X`` of shape
-        ``(k, d)`` by one interval ``dt`` and returns the new ``(k, d)``
-        array.  It is always called with ``k = 2`` (row 0: reference
-        trajectory, row 1: perturbed trajectory), so a batch simulator can
-        advance both in one call.  For a periodically forced system the
-        natural interval is one forcing period (the map is then autonomous).
+        ``step(X) -> X_next``: advances an array of states ``X`` of shape ``(k, d)`` by one
+        interval ``dt`` and returns the new ``(k, d)`` array.  It is always called with ``k = 2``
+        (row 0: reference trajectory, row 1: perturbed trajectory), so a batch simulator can
+        advance both in one call.  For a periodically forced system the natural interval is one
+        forcing period (the map is then autonomous).
     x0 : array_like, shape (d,)
         Initial state of the reference trajectory.
     dt : float
         Length of one interval (seconds; use 1 for maps).
     n : int
-        Number of accumulated intervals (after the transient). Must be a
-        multiple of ``renorm_every`` with ``n // renorm_every >= 2*n_segments``.
+        Number of accumulated intervals (after the transient). Must be a multiple of
+        ``renorm_every`` with ``n // renorm_every >= 2*n_segments``.
     d0 : float
-        Initial/renormalised Euclidean separation in state units; allowed
-        range ``(100*eps*scale, 1e-2*scale]`` with ``scale = max(1, ||x0||)``.
+        Initial/renormalised Euclidean separation in state units; allowed range
+        ``(100*eps*scale, 1e-2*scale]`` with ``scale = max(1, ||x0||)``.
     transient : int
-        Intervals run first (with renormalisation, so the perturbation aligns
-        with the most unstable direction) without accumulating.
+        Intervals run first (with renormalisation, so the perturbation aligns with the most
+        unstable direction) without accumulating.
     renorm_every : int
         Renormalise the separation back to ``d0`` every this many intervals.
     n_segments : int
         Number of consecutive segments used for the standard error (>= 2).
     rng : None, int or numpy.random.Generator
-        Source of the random initial perturbation direction; ``None`` uses a
-        fixed seed (0) so results are reproducible.
+        Source of the random initial perturbation direction; ``None`` uses a fixed seed (0) so
+        results are reproducible.
 
     Returns
     -------
     LyapunovResult
-        ``lambda1`` in nats per unit of dt (1/s); NaN with ``reason`` when the
-        separation underflows to exactly zero or a state becomes non-finite.
+        ``lambda1`` in nats per unit of dt (1/s); NaN with ``reason`` when the separation
+        underflows to exactly zero or a state becomes non-finite.
     """
     x0 = _check_state(x0)
-    dt = _check_dt(dt)
-    n = _check_int("n", n, 1)
-    transient = _check_int("transient", transient, 0)
-    renorm_every = _check_int("renorm_every", renorm_every, 1)
-    n_segments = _check_int("n_segments", n_segments, 2)
-    scale = max(1.0, float(np.linalg.norm(x0)))
-    d0_lo, d0_hi = 100 * np.finfo(float).eps * scale, 1e-2 * scale
+    dt = positive_finite("dt", dt)
+    n, transient, renorm_every, n_segments, m = _counts(n, transient, renorm_every, n_segments)
+    lo, hi, scale = _d0_range(x0)
     try:
         d0 = float(d0)
     except (TypeError, ValueError):
-        raise ValueError(f"d0 must be a number in ({d0_lo:.3g}, {d0_hi:.3g}], got {d0!r}") from None
-    if not (np.isfinite(d0) and d0_lo < d0 <= d0_hi):
-        raise ValueError(
-            f"d0 must lie in (100*eps*scale, 1e-2*scale] = ({d0_lo:.3g}, {d0_hi:.3g}] "
-            f"with scale = max(1, ||x0||) = {scale:.3g}; got d0 = {d0!r}"
-        )
-    if n % renorm_every:
-        raise ValueError(f"n must be a multiple of renorm_every={renorm_every}, got n={n}")
-    m = n // renorm_every
-    if m < 2 * n_segments:
-        raise ValueError(
-            f"n too small: n // renorm_every = {m} renormalisations, need >= 2*n_segments = "
-            f"{2 * n_segments} (increase n or decrease n_segments)"
-        )
-
+        raise ParameterError("d0", d0, f"a number in ({lo:.3g}, {hi:.3g}]") from None
+    if not (np.isfinite(d0) and lo < d0 <= hi):
+        raise ParameterError("d0", d0, f"in (100*eps*scale, 1e-2*scale] = ({lo:.3g}, {hi:.3g}]",
+                             f"scale = max(1, ||x0||) = {scale:.3g}")
     d = x0.size
-    u = _make_rng(rng).standard_normal(d)
-    u /= np.linalg.norm(u)
-    X = np.vstack([x0, x0 + d0 * u])
 
-    logs = np.empty(m)
-    log_d0 = math.log(d0)
-    total = transient + n
-    reason = ""
-    count = 0  # accumulated renormalisations
-    since = 0
-    for it in range(1, total + 1):
-        X = np.array(step(X), dtype=float)  # own copy: X[1] is modified in place below
-        if X.shape != (2, d):
-            raise ValueError(f"step must return an array of shape (2, {d}), got {X.shape}")
-        since += 1
-        in_transient = it <= transient
-        if since < renorm_every and it != transient:
-            continue
-        since = 0
-        if not np.all(np.isfinite(X)):
-            reason = (
-                f"overflow/divergence: non-finite state after interval {it} "
-                f"({'transient' if in_transient else 'accumulation'}); the trajectory "
-                "diverges or the step failed -- no exponent can be computed"
-            )
-            break
-        delta = X[1] - X[0]
-        dist = float(np.linalg.norm(delta))
-        if not np.isfinite(dist):
-            reason = f"overflow: separation is non-finite after interval {it}"
-            break
-        if dist == 0.0:
-            xnorm = float(np.linalg.norm(X[0]))
-            if d0 <= 1e3 * np.finfo(float).eps * xnorm:
-                reason = (
-                    f"underflow: separation became exactly 0 after interval {it} because d0 = "
-                    f"{d0:.3g} is below the floating-point resolution of the state "
-                    f"(||x|| = {xnorm:.3g}); the state is growing without bound (divergence / "
-                    "imminent overflow) or d0 is too small for this state magnitude"
-                )
-                break
-            reason = (
-                f"underflow: separation became exactly 0 after interval {it}; the perturbed and "
-                "reference trajectories coincide (contraction below floating-point resolution or a "
-                "step that collapses states). Increase d0 or decrease renorm_every."
-            )
-            break
-        if not in_transient:
-            logs[count] = math.log(dist) - log_d0
-            count += 1
-        X[1] = X[0] + delta * (d0 / dist)
+    def step_one(X, ids):
+        out = np.asarray(step(X[0]), dtype=float)
+        if out.shape != (2, d):
+            raise ValueError(f"step must return an array of shape (2, {d}), got {out.shape}")
+        return out[None]
 
+    logs, count, _, reasons, _ = _benettin(step_one, x0[None], dt, n, d0, transient, renorm_every,
+                                           n_segments, rng, 0, None)
+    logs = logs[0]
     interval_time = renorm_every * dt
     times = interval_time * np.arange(1, count + 1)
     running = np.cumsum(logs[:count]) / times if count else np.empty(0)
-    if reason:
+    if reasons[0]:
         nan = float("nan")
-        return LyapunovResult(nan, nan, nan, nan, running, times, np.full(n_segments, nan), n, dt,
-                              d0, renorm_every, n_segments, transient, reason=reason)
-    lam = float(logs.sum() / (m * interval_time))
+        return LyapunovResult(nan, nan, running, times, np.full(n_segments, nan), n, dt,
+                              d0, renorm_every, n_segments, transient, reason=reasons[0])
     seg = _segment_rates(logs, interval_time, n_segments)
-    err = float(_stderr(seg))
     return LyapunovResult(
-        lambda1=lam,
-        lambda1_bits=lam * BITS_PER_NAT,
-        stderr=err,
-        stderr_bits=err * BITS_PER_NAT,
+        lambda1=float(logs.sum() / (m * interval_time)),
+        stderr=float(_stderr(seg)),
         running=running,
         times=times,
         segments=seg,
@@ -429,6 +479,71 @@ def lyapunov(
         n_segments=n_segments,
         transient=transient,
     )
+
+
+def lyapunov_many(
+    step: Callable[[np.ndarray, np.ndarray], np.ndarray],
+    X0,
+    dt,
+    n: int,
+    *,
+    d0: float = 1e-8,
+    transient: int = 0,
+    renorm_every: int = 1,
+    n_segments: int = 10,
+    rng=None,
+    keep: int = 0,
+    progress: Callable[[int], None] | None = None,
+) -> ManyLyapunovResult:
+    """Largest exponents of m systems by Benettin's method, all advanced in lockstep.
+
+    Exactly :func:`lyapunov` for each system (same seeded initial direction, renormalisation,
+    transient and segments), with one call of ``step`` per interval for all systems still running.
+
+    Parameters
+    ----------
+    step : callable
+        ``step(X, ids) -> X_next``: advances the state pairs ``X`` of shape ``(len(ids), 2, d)``
+        (row 0 reference, row 1 perturbed) of the systems ``ids`` by one interval. A system whose
+        returned rows are non-finite has diverged: it gets NaN and a reason, the others go on.
+    X0 : array_like, shape (m, d)
+        Initial states (a non-finite row is a failed system from the start).
+    dt : float or array (m,)
+        The interval of each system.
+    keep : int
+        Keep the reference states after the last ``keep`` accumulated intervals (``states``).
+    progress : callable, optional
+        ``progress(it)`` after each interval (``transient + n`` in all).
+    d0 : float
+        As in :func:`lyapunov`; a system whose state makes it inadmissible fails with a reason.
+
+    Other parameters as in :func:`lyapunov`.
+    """
+    X0 = np.array(X0, dtype=float)
+    if X0.ndim != 2 or X0.shape[0] < 1 or X0.shape[1] < 1:
+        raise ParameterError("X0", X0.shape, "an array of shape (m, d) with m, d >= 1")
+    m_sys = X0.shape[0]
+    dt = np.broadcast_to(np.asarray(dt, dtype=float), (m_sys,)).copy()
+    for x in dt:
+        positive_finite("dt", x)
+    n, transient, renorm_every, n_segments, m = _counts(n, transient, renorm_every, n_segments)
+    d0 = positive_finite("d0", d0)
+    keep = integer("keep", keep, 0, m)
+    logs, _, states, reasons, failed_at = _benettin(step, X0, dt, n, d0, transient, renorm_every,
+                                                    n_segments, rng, keep, progress)
+    interval_time = renorm_every * dt
+    lam = np.full(m_sys, np.nan)
+    err = np.full(m_sys, np.nan)
+    seg = np.full((m_sys, n_segments), np.nan)
+    for i in range(m_sys):
+        if reasons[i]:
+            continue
+        lam[i] = logs[i].sum() / (m * interval_time[i])
+        seg[i] = _segment_rates(logs[i], interval_time[i], n_segments)
+        err[i] = float(_stderr(seg[i]))
+    return ManyLyapunovResult(lambda1=lam, stderr=err, segments=seg, reason=tuple(reasons),
+                              failed_at=failed_at, states=states, n=n, dt=dt, d0=d0,
+                              renorm_every=renorm_every, n_segments=n_segments, transient=transient)
 
 
 # --------------------------------------------------------------------------
@@ -473,16 +588,14 @@ def lyapunovspectrum(
         of the ``d`` exponents equals the average of ``log|det J|`` / dt.
     """
     x = _check_state(x0)
-    dt = _check_dt(dt)
-    n = _check_int("n", n, 1)
-    transient = _check_int("transient", transient, 0)
-    n_segments = _check_int("n_segments", n_segments, 2)
+    dt = positive_finite("dt", dt)
+    n = integer("n", n, 1)
+    transient = integer("transient", transient, 0)
+    n_segments = integer("n_segments", n_segments, 2)
     d = x.size
     if k is None:
         k = d
-    k = _check_int("k", k, 1)
-    if k > d:
-        raise ValueError(f"k must lie in [1, d={d}], got k={k}")
+    k = integer("k", k, 1, d)
     if n < 2 * n_segments:
         raise ValueError(f"n too small: need n >= 2*n_segments = {2 * n_segments}, got n={n}")
 
@@ -526,8 +639,8 @@ def lyapunovspectrum(
     nan = float("nan")
     if reason:
         nk = np.full(k, nan)
-        return SpectrumResult(nk, nk.copy(), nk.copy(), nk.copy(), running, times, nan, nan, nan,
-                              k, d, n, dt, n_segments, transient, reason=reason)
+        return SpectrumResult(nk, nk.copy(), running, times, nan, nan, k, d, n, dt, n_segments,
+                              transient, reason=reason)
     exps = logs.sum(axis=0) / (n * dt)
     order = np.argsort(-exps, kind="stable")
     exps = exps[order]
@@ -537,13 +650,10 @@ def lyapunovspectrum(
     total_sum = float(exps.sum())
     return SpectrumResult(
         exponents=exps,
-        exponents_bits=exps * BITS_PER_NAT,
         stderr=err,
-        stderr_bits=err * BITS_PER_NAT,
         running=running[:, order],
         times=times,
         sum=total_sum,
-        sum_bits=total_sum * BITS_PER_NAT,
         sum_stderr=float(_stderr(seg_sum)),
         k=k,
         d=d,
@@ -623,10 +733,10 @@ def wolf(
     WolfResult
         ``lambda1_bits`` (bits/s) and ``lambda1`` (nats/s).
     """
-    dt = _check_dt(dt)
-    dim = _check_int("dim", dim, 1)
-    tau = _check_int("tau", tau, 1)
-    evolve = _check_int("evolve", evolve, 1)
+    dt = positive_finite("dt", dt)
+    dim = integer("dim", dim, 1)
+    tau = integer("tau", tau, 1)
+    evolve = integer("evolve", evolve, 1)
     s = np.asarray(signal, dtype=float)
     if s.ndim != 1:
         raise ValueError(f"signal must be a 1-D scalar time series, got shape {s.shape}")
@@ -644,7 +754,7 @@ def wolf(
         raise ValueError("signal is constant (peak-to-peak extent 0): no attractor to measure")
     if theiler is None:
         theiler = max(dim * tau, evolve)
-    theiler = _check_int("theiler", theiler, 0)
+    theiler = integer("theiler", theiler, 0)
     M = N - window
     min_needed = window + 10 * evolve + 2 * theiler + 2
     if M < 10 * evolve + 2 * theiler + 2:
@@ -721,7 +831,7 @@ def wolf(
     nan = float("nan")
 
     def _fail(reason):
-        return WolfResult(nan, nan, nan, nan, np.empty(0), np.empty(0), 0, 0, 0, dim, tau, evolve,
+        return WolfResult(nan, nan, np.empty(0), np.empty(0), 0, 0, 0, dim, tau, evolve,
                           theiler, min_scale, max_scale, max_angle, A, dt, reason=reason)
 
     i = 0
@@ -771,9 +881,7 @@ def wolf(
     else:
         err_bits = nan
     return WolfResult(
-        lambda1_bits=lam_bits,
         lambda1=lam_bits / BITS_PER_NAT,
-        stderr_bits=err_bits,
         stderr=err_bits / BITS_PER_NAT,
         running=running,
         times=times,

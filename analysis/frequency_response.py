@@ -8,7 +8,7 @@ Engine-agnostic (numpy only).  Inputs are per-frequency-step arrays in sweep ord
 * ``spread`` -- how much the stroboscopic points of a step differ (0 for period-1),
   e.g. :func:`strobe_spread` of the step's strobe points,
 * ``period`` -- optional integer period of the strobe sequence per step (1, 2, ... or
-  0 for "not periodic"), e.g. :func:`strobe_period`.
+  0 for "not periodic"), e.g. :func:`analysis.periodicity.recurrence_period`.
 
 Detection rules (see ``docs/analysis.md``):
 
@@ -25,12 +25,13 @@ Detection rules (see ``docs/analysis.md``):
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["Jump", "Region", "find_jumps", "find_regions", "strobe_spread", "strobe_period"]
+from .validate import ParameterError, integer, nonnegative
+
+__all__ = ["Jump", "Region", "find_jumps", "find_regions", "strobe_spread"]
 
 
 @dataclass(frozen=True)
@@ -90,18 +91,6 @@ def _per_step(name, a, n, nonneg=False):
     return a
 
 
-def _nonneg(name, value, allow_none=False):
-    if value is None and allow_none:
-        return None
-    try:
-        value = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a finite number >= 0, got {value!r}") from None
-    if not (math.isfinite(value) and value >= 0):
-        raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
-    return value
-
-
 # ----------------------------------------------------------------------------- jumps
 
 
@@ -130,15 +119,14 @@ def find_jumps(f, amp, *, rel_threshold=0.2, abs_threshold=None, local_factor=5.
     f = _freqs(f)
     n = f.size
     amp = _per_step("amp", amp, n)
-    rel_threshold = _nonneg("rel_threshold", rel_threshold)
+    rel_threshold = nonnegative("rel_threshold", rel_threshold)
     if rel_threshold > 1:
-        raise ValueError(f"rel_threshold must be in [0, 1], got {rel_threshold!r}")
-    abs_threshold = _nonneg("abs_threshold", abs_threshold, allow_none=True)
-    local_factor = _nonneg("local_factor", local_factor)
+        raise ParameterError("rel_threshold", rel_threshold, "in [0, 1]")
+    abs_threshold = None if abs_threshold is None else nonnegative("abs_threshold", abs_threshold)
+    local_factor = nonnegative("local_factor", local_factor)
     if local_factor < 1:
-        raise ValueError(f"local_factor must be >= 1, got {local_factor!r}")
-    if isinstance(window, bool) or not isinstance(window, (int, np.integer)) or window < 1:
-        raise ValueError(f"window must be an integer >= 1, got {window!r}")
+        raise ParameterError("local_factor", local_factor, ">= 1")
+    window = integer("window", window, 1)
 
     d = np.diff(amp)
     ad = np.abs(d)
@@ -193,10 +181,9 @@ def find_regions(f, spread, amp, *, period=None, rtol=1e-3, atol=0.0, min_steps=
     n = f.size
     spread = _per_step("spread", spread, n, nonneg=True)
     amp = _per_step("amp", amp, n)
-    rtol = _nonneg("rtol", rtol)
-    atol = _nonneg("atol", atol)
-    if isinstance(min_steps, bool) or not isinstance(min_steps, (int, np.integer)) or min_steps < 1:
-        raise ValueError(f"min_steps must be an integer >= 1, got {min_steps!r}")
+    rtol = nonnegative("rtol", rtol)
+    atol = nonnegative("atol", atol)
+    min_steps = integer("min_steps", min_steps, 1)
 
     if period is not None:
         p = np.asarray(period)
@@ -247,26 +234,3 @@ def strobe_spread(points) -> float:
     """
     y = _points(points)
     return float(np.max(y.max(axis=0) - y.min(axis=0)))
-
-
-def strobe_period(points, *, rtol=1e-3, atol=0.0, max_period=8) -> int:
-    """Smallest ``p <= max_period`` with ``|y[k+p] - y[k]| <= tol`` for all ``k`` and coordinates; else 0.
-
-    ``tol = max(atol, rtol * max|y|)``, with ``max|y|`` over all points and coordinates (so a
-    coordinate that is ~0 at the strobe instants does not get a ~0 tolerance; pass ``atol``
-    or scale the columns if their units differ much).  ``p`` is only tested if there are at
-    least ``2 p`` points (so that every phase repeats at least once).
-    """
-    y = _points(points)
-    rtol = _nonneg("rtol", rtol)
-    atol = _nonneg("atol", atol)
-    if isinstance(max_period, bool) or not isinstance(max_period, (int, np.integer)) or max_period < 1:
-        raise ValueError(f"max_period must be an integer >= 1, got {max_period!r}")
-    tol = max(atol, rtol * float(np.abs(y).max()))
-    m = y.shape[0]
-    for p in range(1, max_period + 1):
-        if m < 2 * p:
-            break
-        if np.all(np.abs(y[p:] - y[:-p]) <= tol):
-            return p
-    return 0

@@ -1,4 +1,6 @@
-"""Rerun recordings (.rrd) of the full car: 3-D scene, time series, Poincare maps, bifurcations.
+"""Logging to rerun (.rrd recordings) of the full car: 3-D scene, time series, Poincare maps,
+bifurcations. The format (marker, property, entity roots) is defined by analysis.recording, which
+reads the recordings back.
 
 Every CLI that takes ``--rrd FILE`` / ``--spawn`` (see :func:`add_arguments`) writes through
 :func:`open_recording`. Everything is logged column-wise (``send_columns``), never one ``log`` call
@@ -27,26 +29,17 @@ from __future__ import annotations
 
 import contextlib
 import json
-import os
-import tempfile
-from pathlib import Path
 
 import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
-from .params import COORDINATES, CORNERS, UNITS
+from analysis.recording import BIFURCATION, MARKER, META, POINCARE, PROPERTY, STATE, WORLD
 
-#: identifies a recording made by this project (stored in the ``fullcar_mj`` recording property)
-MARKER = "fullcar-mj/recording/v1"
+from ..model import COORDINATES, CORNERS, UNITS, base_model
+from .output import replacing, to_json
+
 APPLICATION_ID = "fullcar_mj"
-PROPERTY = "fullcar_mj"
-
-STATE = "/state"
-WORLD = "/world"
-POINCARE = "/poincare"
-BIFURCATION = "/bifurcation"
-META = "/meta"
 
 _COLORS = {"fl": (230, 80, 60), "fr": (60, 120, 230), "rl": (240, 170, 40), "rr": (60, 170, 90)}
 
@@ -83,41 +76,25 @@ def open_recording(path=None, spawn: bool = False, *, meta: dict | None = None, 
         raise ValueError("open_recording: give a path, spawn=True, or both")
     blueprint = trajectory_blueprint() if blueprint is None else blueprint
     rec = rr.RecordingStream(APPLICATION_ID)
-    tmp = None
-    if path is not None:
-        path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp.rrd")
-        os.close(fd)
-        tmp = Path(tmp)
-    try:
-        if spawn:  # never in tests: needs the viewer
-            rr.spawn(connect=False)
-            sinks = [rr.GrpcSink()] + ([rr.FileSink(str(tmp))] if tmp else [])
-            rec.set_sinks(*sinks, default_blueprint=blueprint)
-        else:
-            rec.save(str(tmp), default_blueprint=blueprint)
-        write_metadata(rec, meta or {}, name=name)
-        yield rec
-        rec.flush()
-        rec.disconnect()
-        if tmp is not None:
-            umask = os.umask(0)
-            os.umask(umask)
-            os.chmod(tmp, 0o666 & ~umask)  # mkstemp made it private
-            os.replace(tmp, path)
-            tmp = None
-    finally:
-        if tmp is not None:
+    with contextlib.ExitStack() as stack:
+        tmp = None if path is None else stack.enter_context(replacing(path))
+        try:
+            if spawn:  # never in tests: needs the viewer
+                rr.spawn(connect=False)
+                sinks = [rr.GrpcSink()] + ([rr.FileSink(str(tmp))] if tmp else [])
+                rec.set_sinks(*sinks, default_blueprint=blueprint)
+            else:
+                rec.save(str(tmp), default_blueprint=blueprint)
+            write_metadata(rec, meta or {}, name=name)
+            yield rec
+            rec.flush()
+        finally:
             with contextlib.suppress(Exception):
                 rec.disconnect()
-            tmp.unlink(missing_ok=True)
 
 
 def write_metadata(rec: rr.RecordingStream, meta: dict, *, name: str | None = None) -> None:
     """Marker + metadata JSON as the recording property 'fullcar_mj', and a text document at /meta."""
-    from .io import to_json
-
     text = to_json(meta)
     rec.send_property(PROPERTY, rr.AnyValues(marker=MARKER, meta=text))
     if name or meta.get("job"):
@@ -158,8 +135,6 @@ def rotation_matrices(phi, theta) -> np.ndarray:
 
 def scene_geometry(params) -> dict:
     """Geometry of the drawing from the MJCF (body box, wheel cylinder, rest heights) and params."""
-    from .model import base_model
-
     m = base_model()
     box = m.geom("body")
     wheel = m.geom("wheel_fl")

@@ -7,12 +7,11 @@ Engine-agnostic (numpy + scipy only).  Inputs are plain arrays, as in
 * ``x`` -- shape ``(N, d)`` (or ``(N,)``) positions,
 * ``v`` -- shape ``(N, d)`` (or ``(N,)``) velocities ``dx/dt`` at the same instants.
 
-Any object with attributes ``t, q, qdot`` (the project's trajectory object) or
-``t, x, v`` (e.g. a :class:`Section`) may be passed instead of the three arrays,
-in which case the remaining positional arguments shift left::
+For a trajectory object (attributes ``t, q, qdot`` as the project's rollouts, or ``t, x, v``
+as a :class:`Section`), :func:`arrays` gives the three arrays::
 
-    stroboscopic(traj, period)                  # == stroboscopic(traj.t, traj.q, traj.qdot, period)
-    poincaresos(traj, 0, 0.0, -1, of="v")       # dz_s/dt = 0 going down
+    stroboscopic(*arrays(traj), period)
+    poincaresos(*arrays(traj), 0, 0.0, -1, of="v")       # dz_s/dt = 0 going down
 
 Vocabulary follows DynamicalSystems.jl (``stroboscopic``, ``poincaresos``).
 
@@ -38,21 +37,12 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import brentq
 
-from ._validate import positive_finite as _positive_finite
+from .validate import ParameterError, finite, integer, number, positive_finite
 
-__all__ = ["Section", "stroboscopic", "poincaresos", "hermite_eval", "accel_estimate"]
+__all__ = ["Section", "arrays", "stroboscopic", "poincaresos", "hermite_eval", "accel_estimate"]
 
 #: Default tolerance for "a sample falls on the strobe instant", relative to the local sample spacing.
 EXACT_RTOL = 1e-6
-
-class _Default:
-    """Sentinel for 'argument not given' (so positional shifting after a trajectory object can tell)."""
-
-    def __repr__(self):
-        return "<default>"
-
-
-_UNSET = _Default()
 
 
 @dataclass(frozen=True)
@@ -85,23 +75,17 @@ class Section:
 # ----------------------------------------------------------------------------- input handling
 
 
-def _is_traj(obj) -> bool:
-    return hasattr(obj, "t") and (
-        (hasattr(obj, "q") and hasattr(obj, "qdot")) or (hasattr(obj, "x") and hasattr(obj, "v"))
-    )
-
-
-def _traj_arrays(obj):
-    if hasattr(obj, "q") and hasattr(obj, "qdot"):
-        return obj.t, obj.q, obj.qdot
-    return obj.t, obj.x, obj.v
+def arrays(traj) -> tuple:
+    """(t, x, v) of a trajectory object: attributes t, q, qdot (a rollout) or t, x, v (a Section)."""
+    if hasattr(traj, "t") and hasattr(traj, "q") and hasattr(traj, "qdot"):
+        return traj.t, traj.q, traj.qdot
+    if hasattr(traj, "t") and hasattr(traj, "x") and hasattr(traj, "v"):
+        return traj.t, traj.x, traj.v
+    raise TypeError(f"arrays: {type(traj).__name__} has neither (t, q, qdot) nor (t, x, v)")
 
 
 def _validate(t, x, v):
     """Return float arrays t (N,), x (N, d), v (N, d) or raise ValueError."""
-    if x is None or v is None:
-        raise ValueError("x and v are required (arrays of shape (N, d)) unless t is a trajectory "
-                         "object with attributes t, q, qdot")
     t = np.asarray(t, dtype=float)
     x = np.asarray(x, dtype=float)
     v = np.asarray(v, dtype=float)
@@ -127,16 +111,6 @@ def _validate(t, x, v):
     if not (np.all(np.isfinite(x)) and np.all(np.isfinite(v))):
         raise ValueError("x and v must be finite (no NaN/inf)")
     return t, x, v
-
-
-def _finite(name, value):
-    try:
-        value = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a finite number, got {value!r}") from None
-    if not math.isfinite(value):
-        raise ValueError(f"{name} must be a finite number, got {value!r}")
-    return value
 
 
 # ----------------------------------------------------------------------------- interpolation
@@ -198,13 +172,12 @@ def hermite_eval(t, x, v, i, s):
 # ----------------------------------------------------------------------------- stroboscopic map
 
 
-def stroboscopic(t, x=None, v=None, period=None, t0=_UNSET, *, t_start=None, atol=None) -> Section:
+def stroboscopic(t, x, v, period, t0=0.0, *, t_start=None, atol=None) -> Section:
     """Stroboscopic map: the state sampled at ``t_k = t0 + k * period``.
 
     Parameters
     ----------
-    t, x, v : arrays (N,), (N, d), (N, d), or a trajectory object as first argument
-        (then call ``stroboscopic(traj, period, t0=0.0, ...)``).
+    t, x, v : arrays (N,), (N, d), (N, d) (``*arrays(traj)`` for a trajectory object)
     period : float > 0
         Strobe period (e.g. the forcing period ``2 pi / Omega``).
     t0 : float
@@ -230,34 +203,16 @@ def stroboscopic(t, x=None, v=None, period=None, t0=_UNSET, *, t_start=None, ato
         Bad shapes, non-monotonic ``t``, ``period <= 0``, ``atol < 0``, or no strobe
         instant inside ``[t_start, t[-1]]``.
     """
-    if _is_traj(t):
-        if x is not None:
-            if period is not None:
-                raise TypeError("stroboscopic(traj, period, t0): period given twice")
-            period = x
-            if v is not None:
-                if t0 is not _UNSET:
-                    raise TypeError("stroboscopic(traj, period, t0): t0 given twice")
-                t0 = v
-        elif v is not None:
-            raise TypeError("stroboscopic(traj, period, t0): unexpected argument v")
-        t, x, v = _traj_arrays(t)
-    if period is None:
-        raise ValueError("period is required (a finite number > 0)")
-    if t0 is _UNSET:
-        t0 = 0.0
     t, x, v = _validate(t, x, v)
-    period = _positive_finite("period", period)
-    t0 = _finite("t0", t0)
+    period = positive_finite("period", period)
+    t0 = finite("t0", t0)
     if atol is not None:
-        atol = float(atol)
-        if not (math.isfinite(atol) and atol >= 0):
-            raise ValueError(f"atol must be a finite number >= 0, got {atol!r}")
+        atol = number("atol", atol, 0.0)
     t_first, t_end = t[0], t[-1]
     if t_start is None:
         t_lo = t_first
     else:
-        t_start = _finite("t_start", t_start)
+        t_start = finite("t_start", t_start)
         if t_start > t_end:
             raise ValueError(f"t_start must be <= t[-1] = {t_end!r}, got {t_start!r}")
         t_lo = max(t_start, t_first)
@@ -301,13 +256,12 @@ def stroboscopic(t, x=None, v=None, period=None, t0=_UNSET, *, t_start=None, ato
 # ----------------------------------------------------------------------------- hyperplane section
 
 
-def poincaresos(t, x=None, v=None, coord=None, level=_UNSET, direction=_UNSET, *, of="x") -> Section:
+def poincaresos(t, x, v, coord, level=0.0, direction=1, *, of="x") -> Section:
     """Hyperplane Poincare section: where ``x[:, coord]`` (or ``v[:, coord]``) crosses ``level``.
 
     Parameters
     ----------
-    t, x, v : arrays (N,), (N, d), (N, d), or a trajectory object as first argument
-        (then call ``poincaresos(traj, coord, level=0.0, direction=+1, of='x')``).
+    t, x, v : arrays (N,), (N, d), (N, d) (``*arrays(traj)`` for a trajectory object)
     coord : int in [0, d-1]
         Index of the coordinate that defines the plane.
     level : float, default 0.0
@@ -337,41 +291,14 @@ def poincaresos(t, x=None, v=None, coord=None, level=_UNSET, direction=_UNSET, *
         Bad shapes/arguments, or the coordinate never reaches ``level`` (message gives
         the coordinate's range).
     """
-    if _is_traj(t):
-        # poincaresos(traj, coord, level, direction): positionals after traj land in x, v, coord
-        if x is None:
-            if v is not None:
-                raise TypeError("poincaresos(traj, coord, level, direction): unexpected argument v")
-        else:
-            if v is None and coord is not None:
-                raise TypeError("poincaresos(traj, ...): coord given twice")
-            pos = [a for a in (x, v, coord) if a is not None]
-            if len(pos) == 3 and level is not _UNSET:
-                raise TypeError("poincaresos(traj, coord, level, direction): too many positional arguments")
-            coord = pos[0]
-            if len(pos) >= 2:
-                if level is not _UNSET:
-                    raise TypeError("poincaresos(traj, ...): level given twice")
-                level = pos[1]
-            if len(pos) == 3:
-                if direction is not _UNSET:
-                    raise TypeError("poincaresos(traj, ...): direction given twice")
-                direction = pos[2]
-        t, x, v = _traj_arrays(t)
-    if level is _UNSET:
-        level = 0.0
-    if direction is _UNSET:
-        direction = 1
     t, x, v = _validate(t, x, v)
     d = x.shape[1]
     if of not in ("x", "v"):
         raise ValueError(f"of must be 'x' or 'v', got {of!r}")
-    if isinstance(coord, (bool, np.bool_)) or not isinstance(coord, (int, np.integer)) or not (0 <= coord < d):
-        raise ValueError(f"coord must be an integer in [0, {d - 1}] (d = {d} coordinates), got {coord!r}")
-    coord = int(coord)
-    level = _finite("level", level)
+    coord = integer("coord", coord, 0, d - 1)
+    level = finite("level", level)
     if isinstance(direction, (bool, np.bool_)) or direction not in (-1, 0, 1):
-        raise ValueError(f"direction must be +1, -1 or 0, got {direction!r}")
+        raise ParameterError("direction", direction, "+1, -1 or 0")
     direction = int(direction)
 
     y = (x if of == "x" else v)[:, coord]

@@ -3,15 +3,13 @@
 // four corners to qfrc_passive as generalized forces; gravity is MuJoCo's own.
 //
 // Everything is read from the model itself, so each simulation of a mujoco.batch.Batch can carry its
-// own values: force-law and road parameters from the custom numerics, the geometry (a, b, s) from the
-// corner sites, masses from body_mass and g from opt.gravity. The static offsets D that make q = 0 an
-// equilibrium are derived here from those values on every call (they are a few pow() calls).
+// own values: force-law and road parameters from the custom numerics, found by name (k_sf, ..., A, f,
+// alpha, beta, psi0: the names of fullcar_mj.Params and Road, FULLCAR_NUMERICS below), the geometry
+// (a, b, s) from the corner sites, masses from body_mass and g from opt.gravity. The static offsets D
+// that make q = 0 an equilibrium are derived from those values.
 //
-// Layout (written by models/fullcar.xml, checked by fullcar_mj.model.check_layout):
-//   numeric 0 "fullcar"    [format version, kinematics: 0 paper, 1 rigid]
-//   numeric 1 "suspension" [k_sf k_sr n_sf n_sr c_up c_down]
-//   numeric 2 "tire"       [k_tf k_tr n_tf n_tr c_t]
-//   numeric 3 "road"       [A f alpha_deg beta_deg psi0]
+// Layout (written by models/fullcar.xml, checked by fullcar_mj.model.mjcf.check_layout):
+//   numeric 0 "fullcar" [format 2] marks the model; the other numerics are scalars found by name
 //   sites 0..3 corners fl fr rl rr (on body 1, the chassis); sites 4..7 hubs fl fr rl rr
 //   dofs 0 heave, 1 pitch (theta), 2 roll (phi), 3..6 wheels fl fr rl rr; bodies 2..5 the wheels
 //
@@ -25,14 +23,26 @@
 #include <mujoco/mujoco.h>
 
 #define NCORNER 4
-#define FULLCAR_FORMAT 1
+#define FULLCAR_FORMAT 2
+
+// The scalar numerics the callback reads, by name; fullcar_mj checks every model for them.
+static const char* const FULLCAR_NUMERICS[] = {
+    "kinematics", "k_sf", "k_sr", "n_sf", "n_sr", "c_up", "c_down", "k_tf", "k_tr", "n_tf",
+    "n_tr",       "c_t",  "A",    "f",    "alpha", "beta", "psi0"};
+#define NNUMERIC ((int)(sizeof(FULLCAR_NUMERICS) / sizeof(FULLCAR_NUMERICS[0])))
 
 // The callback is process-global: it must leave every other model alone.
 static int is_fullcar(const mjModel* m) {
-  return m->nv == 7 && m->nsite >= 2 * NCORNER && m->nbody >= 2 + NCORNER && m->nnumeric >= 4 &&
-         m->numeric_size[0] >= 2 && m->numeric_size[1] >= 6 && m->numeric_size[2] >= 5 &&
-         m->numeric_size[3] >= 5 && strcmp(m->names + m->name_numericadr[0], "fullcar") == 0 &&
+  return m->nv == 7 && m->nsite >= 2 * NCORNER && m->nbody >= 2 + NCORNER && m->nnumeric >= 1 &&
+         m->numeric_size[0] >= 1 && strcmp(m->names + m->name_numericadr[0], "fullcar") == 0 &&
          m->numeric_data[m->numeric_adr[0]] == FULLCAR_FORMAT;
+}
+
+// Value of the scalar numeric `name`; NaN if the model has none, so that a model missing a
+// parameter gives non-finite forces (which fullcar_mj reports as a divergence) rather than zero.
+static mjtNum numeric(const mjModel* m, const char* name) {
+  const int id = mj_name2id(m, mjOBJ_NUMERIC, name);
+  return id < 0 || m->numeric_size[id] < 1 ? NAN : m->numeric_data[m->numeric_adr[id]];
 }
 
 // Signed power sgn(x)|x|^n: the paper's force law for springs and tires. The paper's exponents
@@ -53,6 +63,7 @@ static mjtNum spow(mjtNum x, mjtNum n) {
 
 // Per-corner constants derived from the model.
 typedef struct {
+  int rigid;                                     // kinematics: 0 paper, 1 rigid
   mjtNum Ks[NCORNER], ns[NCORNER], Ds[NCORNER];  // suspension K_s = 100^(n-1) k, exponent, offset
   mjtNum Kt[NCORNER], nt[NCORNER], Dt[NCORNER];  // tire
   mjtNum sigma_half_s[NCORNER], lever[NCORNER];  // sigma_k s/2 and l_k (-a front, +b rear)
@@ -60,86 +71,90 @@ typedef struct {
   mjtNum A, omega, psi0, cos_phase[NCORNER], sin_phase[NCORNER];  // road
 } Corners;
 
-// Everything derive() reads. Corners are a pure function of these values.
-#define NKEY 32
-static void derive_key(const mjModel* m, mjtNum key[NKEY]) {
-  const mjtNum* su = m->numeric_data + m->numeric_adr[1];
-  const mjtNum* ti = m->numeric_data + m->numeric_adr[2];
-  const mjtNum* ro = m->numeric_data + m->numeric_adr[3];
-  int i = 0;
-  for (int j = 0; j < 6; j++) key[i++] = su[j];
-  for (int j = 0; j < 5; j++) key[i++] = ti[j];
-  for (int j = 0; j < 5; j++) key[i++] = ro[j];
-  for (int j = 1; j < 2 + NCORNER; j++) key[i++] = m->body_mass[j];
-  key[i++] = m->opt.gravity[2];
-  for (int k = 0; k < NCORNER; k++) {
-    key[i++] = m->site_pos[3 * k + 0];
-    key[i++] = m->site_pos[3 * k + 1];
-  }
-  // i == 6 + 5 + 5 + 5 + 1 + 8 == 30
-  key[i++] = 0;
-  key[i++] = 0;
-}
-
 static void derive(const mjModel* m, Corners* c) {
-  const mjtNum* su = m->numeric_data + m->numeric_adr[1];
-  const mjtNum* ti = m->numeric_data + m->numeric_adr[2];
   const mjtNum g = -m->opt.gravity[2];
   const mjtNum m_s = m->body_mass[1];
   const mjtNum a = m->site_pos[3 * 0 + 0];   // corner_fl x
   const mjtNum b = -m->site_pos[3 * 2 + 0];  // corner_rl x
+  const mjtNum n_sf = numeric(m, "n_sf"), n_sr = numeric(m, "n_sr");
+  const mjtNum n_tf = numeric(m, "n_tf"), n_tr = numeric(m, "n_tr");
   // Centimetre-based stiffness of the paper converted to SI: K = 100^(n-1) k.
-  const mjtNum Ksf = pow(100.0, su[2] - 1) * su[0], Ksr = pow(100.0, su[3] - 1) * su[1];
-  const mjtNum Ktf = pow(100.0, ti[2] - 1) * ti[0], Ktr = pow(100.0, ti[3] - 1) * ti[1];
+  const mjtNum Ksf = pow(100.0, n_sf - 1) * numeric(m, "k_sf");
+  const mjtNum Ksr = pow(100.0, n_sr - 1) * numeric(m, "k_sr");
+  const mjtNum Ktf = pow(100.0, n_tf - 1) * numeric(m, "k_tf");
+  const mjtNum Ktr = pow(100.0, n_tr - 1) * numeric(m, "k_tr");
   // Static loads: a front spring carries b m_s g / (2(a+b)), a rear one a m_s g / (2(a+b)); each
   // tire carries its spring's load plus its own wheel's weight.
   const mjtNum Wsf = b * m_s * g / (2 * (a + b)), Wsr = a * m_s * g / (2 * (a + b));
-  const mjtNum Dsf = pow(Wsf / Ksf, 1 / su[2]), Dsr = pow(Wsr / Ksr, 1 / su[3]);
+  const mjtNum Dsf = pow(Wsf / Ksf, 1 / n_sf), Dsr = pow(Wsr / Ksr, 1 / n_sr);
+  c->rigid = numeric(m, "kinematics") != 0;
   for (int k = 0; k < NCORNER; k++) {
     const int front = k < 2;
     const mjtNum Wt = (front ? Wsf : Wsr) + m->body_mass[2 + k] * g;
     c->Ks[k] = front ? Ksf : Ksr;
-    c->ns[k] = front ? su[2] : su[3];
+    c->ns[k] = front ? n_sf : n_sr;
     c->Ds[k] = front ? Dsf : Dsr;
     c->Kt[k] = front ? Ktf : Ktr;
-    c->nt[k] = front ? ti[2] : ti[3];
+    c->nt[k] = front ? n_tf : n_tr;
     c->Dt[k] = pow(Wt / c->Kt[k], 1 / c->nt[k]);
     c->sigma_half_s[k] = m->site_pos[3 * k + 1];  // +s/2 left, -s/2 right
     c->lever[k] = -m->site_pos[3 * k + 0];        // -a front, +b rear
   }
-  c->c_up = su[4];
-  c->c_down = su[5];
-  c->c_t = ti[4];
-  const mjtNum* ro = m->numeric_data + m->numeric_adr[3];
-  const mjtNum alpha = ro[2] * (mjPI / 180), beta = ro[3] * (mjPI / 180);
+  c->c_up = numeric(m, "c_up");
+  c->c_down = numeric(m, "c_down");
+  c->c_t = numeric(m, "c_t");
+  const mjtNum alpha = numeric(m, "alpha") * (mjPI / 180), beta = numeric(m, "beta") * (mjPI / 180);
   const mjtNum phase[NCORNER] = {beta, 0, alpha + beta, alpha};  // fl fr rl rr, relative to fr
-  c->A = ro[0];
-  c->omega = 2 * mjPI * ro[1];
-  c->psi0 = ro[4];
+  c->A = numeric(m, "A");
+  c->omega = 2 * mjPI * numeric(m, "f");
+  c->psi0 = numeric(m, "psi0");
   for (int k = 0; k < NCORNER; k++) {
     c->cos_phase[k] = cos(phase[k]);
     c->sin_phase[k] = sin(phase[k]);
   }
 }
 
-// The derived constants cost a dozen pow() calls, as much as the forces themselves. Each thread
-// keeps the last result with the exact inputs it came from, so a batch that swaps per-simulation
-// parameters between calls still always gets the constants of the model at hand.
+// Everything derive() reads, so Corners are a pure function of the key: all numeric values, the
+// masses, g and the corner sites' x, y. Returns the key's length, 0 if the model has more numeric
+// values than the key holds (then nothing is cached).
+#define MAX_NUMERIC_DATA 64
+#define NKEY (1 + MAX_NUMERIC_DATA + (1 + NCORNER) + 1 + 2 * NCORNER)
+static int derive_key(const mjModel* m, mjtNum key[NKEY]) {
+  if (m->nnumericdata > MAX_NUMERIC_DATA) return 0;
+  int i = 0;
+  key[i++] = m->nnumericdata;
+  for (int j = 0; j < m->nnumericdata; j++) key[i++] = m->numeric_data[j];
+  for (int j = 1; j < 2 + NCORNER; j++) key[i++] = m->body_mass[j];
+  key[i++] = m->opt.gravity[2];
+  for (int k = 0; k < NCORNER; k++) {
+    key[i++] = m->site_pos[3 * k + 0];
+    key[i++] = m->site_pos[3 * k + 1];
+  }
+  return i;
+}
+
+// The derived constants cost a dozen pow() calls and the name look-ups, as much as the forces
+// themselves. Each thread keeps the last result with the exact inputs it came from, so a batch that
+// swaps per-simulation parameters between calls still always gets the constants of the model at hand.
 typedef struct {
-  int valid;
+  int len;
   mjtNum key[NKEY];
   Corners corners;
 } Cache;
 
 static _Thread_local Cache cache;
 
-static const Corners* corners(const mjModel* m) {
+static const Corners* corners(const mjModel* m, Corners* uncached) {
   mjtNum key[NKEY];
-  derive_key(m, key);
-  if (!cache.valid || memcmp(key, cache.key, sizeof(key)) != 0) {
+  const int len = derive_key(m, key);
+  if (len == 0) {
+    derive(m, uncached);
+    return uncached;
+  }
+  if (len != cache.len || memcmp(key, cache.key, len * sizeof(mjtNum)) != 0) {
     derive(m, &cache.corners);
-    memcpy(cache.key, key, sizeof(key));
-    cache.valid = 1;
+    memcpy(cache.key, key, len * sizeof(mjtNum));
+    cache.len = len;
   }
   return &cache.corners;
 }
@@ -169,10 +184,11 @@ static mjtNum tire(const Corners* c, int k, mjtNum z, mjtNum dz, mjtNum r, mjtNu
 
 void fullcar_passive(const mjModel* m, mjData* d) {
   if (!is_fullcar(m)) return;
-  const Corners* c = corners(m);
+  Corners uncached;
+  const Corners* c = corners(m, &uncached);
   mjtNum r[NCORNER], dr[NCORNER];
   road(c, d->time, r, dr);
-  const int rigid = m->numeric_data[m->numeric_adr[0] + 1] != 0;
+  const int rigid = c->rigid;
 
   const mjtNum* q = d->qpos;
   const mjtNum* v = d->qvel;
@@ -232,3 +248,7 @@ int fullcar_static_offsets(const mjModel* m, mjtNum out[4]) {
 int fullcar_mujoco_header_version(void) { return mjVERSION_HEADER; }
 
 int fullcar_is_model(const mjModel* m) { return is_fullcar(m); }
+
+// The names of the numerics the callback reads (i < fullcar_numeric_count()), for the layout check.
+int fullcar_numeric_count(void) { return NNUMERIC; }
+const char* fullcar_numeric_name(int i) { return i >= 0 && i < NNUMERIC ? FULLCAR_NUMERICS[i] : NULL; }

@@ -1,8 +1,11 @@
-"""Output files: metadata every file carries, and atomic writes (a crash never leaves half a file)."""
+"""Output files: the metadata every file carries, and atomic writes (a crash never leaves half a file)."""
 
 from __future__ import annotations
 
+import contextlib
+import csv
 import datetime
+import io
 import json
 import os
 import platform
@@ -11,12 +14,14 @@ import subprocess
 import sys
 import tempfile
 from pathlib import Path
+from typing import Iterator
 
 import mujoco
 import numpy as np
 import scipy
 
-from . import callback
+from ..engine import callback
+from ..model import ParameterError
 
 
 def _git_commit() -> str | None:
@@ -34,7 +39,7 @@ def _git_commit() -> str | None:
 
 
 def versions() -> dict:
-    from . import __version__
+    from .. import __version__
     return {
         "fullcar_mj": __version__, "git_commit": _git_commit(),
         "mujoco": mujoco.__version__, "mujoco_headers_of_callback": callback.HEADER_VERSION,
@@ -74,23 +79,63 @@ def to_json(meta: dict) -> str:
     return json.dumps(meta, default=_json_default, sort_keys=False)
 
 
-def _atomic(path: Path, write) -> Path:
+def check_target(path) -> Path:
+    """path, if a file may be written there: new, or an existing regular file (never a device, a
+    folder or a symbolic link, which an atomic rename would replace)."""
     path = Path(path)
+    if path.is_symlink() or (path.exists() and not path.is_file()):
+        kind = "a symbolic link" if path.is_symlink() else "a folder" if path.is_dir() else "not a regular file"
+        raise ParameterError("output file", str(path), "a new name or an existing regular file", f"it is {kind}")
+    return path
+
+
+def check_folder(folder) -> Path:
+    """Make sure outputs can be written into `folder` before any compute is spent, without
+    creating anything: it is a folder or a new name, every existing part of its path is a folder,
+    the deepest existing one is writable, and each name fits the file system. Errors name the
+    folder, in one line."""
+    folder = Path(folder)
+    if folder.exists() and not folder.is_dir():
+        raise ParameterError("--out", str(folder), "a folder (or a new name)", "it is an existing file")
+    existing = folder.absolute()
+    while not existing.exists():
+        existing = existing.parent
+    if not existing.is_dir():
+        raise ParameterError("--out", str(folder), "a path through folders", f"{existing} is a file")
+    if not os.access(existing, os.W_OK | os.X_OK):
+        raise ParameterError("--out", str(folder), "a folder this user can write to", f"{existing} is not writable")
+    limit = os.pathconf(existing, "PC_NAME_MAX")
+    long = [part for part in folder.parts if len(part.encode()) > limit]
+    if long:
+        raise ParameterError("--out", str(folder), f"names of at most {limit} bytes", f"{long[0][:40]}... is longer")
+    return folder
+
+
+@contextlib.contextmanager
+def replacing(path) -> Iterator[Path]:
+    """A temporary file next to `path`, renamed onto it when the block ends without an error and
+    removed otherwise: a crash or a full disk never leaves half a file under the final name."""
+    path = check_target(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    umask = os.umask(0)
-    os.umask(umask)
-    os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600; outputs get the usual permissions
+    os.close(fd)
+    tmp = Path(tmp)
     try:
-        with os.fdopen(fd, "wb") as f:
-            write(f)
-            f.flush()
-            os.fsync(f.fileno())
+        yield tmp
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600; outputs get the usual permissions
         os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return path
+    finally:
+        tmp.unlink(missing_ok=True)
+
+
+def _atomic(path: Path, write) -> Path:
+    with replacing(path) as tmp, open(tmp, "wb") as f:
+        write(f)
+        f.flush()
+        os.fsync(f.fileno())
+    return Path(path)
 
 
 def save_npz(path, meta: dict, **arrays) -> Path:
@@ -100,6 +145,15 @@ def save_npz(path, meta: dict, **arrays) -> Path:
 
 def save_bytes(path, data: bytes) -> Path:
     return _atomic(path, lambda f: f.write(data))
+
+
+def save_csv(path, rows: list, header: list) -> Path:
+    """A CSV file (header, then rows) written atomically."""
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(header)
+    w.writerows(rows)
+    return save_bytes(path, buf.getvalue().encode())
 
 
 def save_json(path, obj: dict) -> Path:

@@ -2,7 +2,9 @@
 
 mjcb_passive is process-global. The C function recognizes the models built from models/fullcar.xml
 and leaves every other model alone; `installed()` sets it for the duration of a block and restores
-whatever was there before, refusing to replace somebody else's callback silently.
+whatever was there before, refusing to replace somebody else's callback silently. On loading, the
+library's MuJoCo headers must match the running MuJoCo, and the numerics it reads by name must be
+the ones the model contract (model.mjcf.NUMERICS) writes.
 """
 
 from __future__ import annotations
@@ -15,6 +17,8 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
+from ..model.mjcf import NUMERICS
+
 _PASSIVE_T = ctypes.CFUNCTYPE(None, ctypes.c_void_p, ctypes.c_void_p)
 
 
@@ -23,7 +27,7 @@ def _load() -> ctypes.CDLL:
     found = sorted(here.glob("_passive*.so"))
     if not found:
         raise ImportError(
-            f"the compiled callback fullcar_mj/_passive*.so is missing in {here}: "
+            f"the compiled callback fullcar_mj/engine/_passive*.so is missing in {here}: "
             "install the package with `pip install -e .` (or run `make test`), which compiles it")
     lib = ctypes.CDLL(str(found[0]))
     built, running = lib.fullcar_mujoco_header_version(), mujoco.mj_version()
@@ -35,6 +39,12 @@ def _load() -> ctypes.CDLL:
     lib.fullcar_static_offsets.restype = ctypes.c_int
     lib.fullcar_is_model.argtypes = [ctypes.c_void_p]
     lib.fullcar_is_model.restype = ctypes.c_int
+    lib.fullcar_numeric_name.argtypes = [ctypes.c_int]
+    lib.fullcar_numeric_name.restype = ctypes.c_char_p
+    reads = tuple(lib.fullcar_numeric_name(i).decode() for i in range(lib.fullcar_numeric_count()))
+    if reads != NUMERICS:
+        raise ImportError(f"the compiled callback reads the numerics {reads}, the model contract writes "
+                          f"{NUMERICS}: reinstall the package (`pip install -e .`)")
     return lib
 
 
@@ -90,7 +100,7 @@ def static_offsets(m: mujoco.MjModel) -> np.ndarray:
     """[D_sf, D_sr, D_tf, D_tr] as the compiled callback derives them from model m."""
     out = (ctypes.c_double * 4)()
     if not LIB.fullcar_static_offsets(_model_ptr(m), out):
-        raise ValueError("not a fullcar model (see fullcar_mj.model.check_layout)")
+        raise ValueError("not a fullcar model (see fullcar_mj.model.mjcf.check_layout)")
     return np.array(out[:])
 
 

@@ -1,0 +1,184 @@
+"""The period (stroboscopic) map of the car and its tangent map, on MuJoCo.
+
+The car is forced with a fixed period T = 1/f, so the map x_k -> x_{k+1} over one forcing period
+(DynamicalSystems.jl's StroboscopicMap) is autonomous: periodic orbits are its fixed points,
+Lyapunov exponents are its exponents. States are public (14,): q then qdot.
+
+* `PeriodMap` -- ``step(X)``: k states (k, 14) one period on, at absolute time t0 + j T for call j;
+* `LockstepPeriodMaps` -- many parameter points at once: ``step(X, ids)`` advances the state sets
+  (len(ids), copies, 14) of the systems ids by one period (the protocol of
+  analysis.exponents.lyapunov_many);
+* `MujocoTangent` -- ``tangent_step(x) -> (x_next, J)``: one period and its Jacobian by centred
+  finite differences of real RK4 period maps, all 1 + 2*14 runs in one batch call (MuJoCo 4.0.1's
+  mjd_transitionFD refuses the RK4 integrator).
+"""
+
+from __future__ import annotations
+
+from typing import Sequence
+
+import numpy as np
+
+from analysis.validate import number
+
+from ..model import DivergenceError, ParameterError, Params, Road, describe
+from . import callback
+from .batch import Systems, broadcast_runs
+
+#: finite-difference step of the MuJoCo tangent map, relative to FD_SCALE (see docs/lyapunov.md:
+#: measured against the exact derivative of the RK4 map, the error is smallest near 1e-6)
+FD_EPS = 1e-6
+#: per-coordinate scale of the FD step: positions/angles ~ 0.1 (m, rad), rates ~ 1 (m/s, rad/s)
+FD_SCALE = np.array([0.1] * 7 + [1.0] * 7)
+
+
+def _finite_states(X) -> np.ndarray:
+    X = np.asarray(X, float)
+    if not np.all(np.isfinite(X)):
+        # MuJoCo would silently reset such a state (and clear its warning): refuse it here
+        raise ParameterError("X", "non-finite state", "finite states")
+    return X
+
+
+class PeriodMap:
+    """`step(X)`: k public states (k, 14) -> their states one forcing period later (MuJoCo RK4).
+
+    The road phase is kept right by absolute time: call number j (from 0) starts at
+    t0 + j T (computed, not accumulated), the same for all k rows. The batch (capacity rows,
+    grown when a call needs more) is built once and reused. Raises DivergenceError (with the
+    parameter values) if a row diverges (engine.batch.diverged).
+    """
+
+    def __init__(self, params: Params | None = None, road: Road | None = None, *, kinematics: str = "paper",
+                 steps_per_period: int | None = None, threads: int = 0, t0: float = 0.0, capacity: int = 2,
+                 model_path=None):
+        (self.params,), (self.road,), (self.kinematics,) = broadcast_runs(params or Params(), road or Road(),
+                                                                          kinematics)
+        self.model_path, self.threads, self._spp_arg = model_path, threads, steps_per_period
+        self.t0 = number("t0", t0, unit="s")
+        self.calls = 0
+        self._build(max(1, int(capacity)))
+
+    def _build(self, capacity: int):
+        self._sys = Systems([self.params], [self.road], copies=capacity, kinematics=self.kinematics,
+                            steps_per_period=self._spp_arg, threads=self.threads, model_path=self.model_path)
+
+    @property
+    def dt(self) -> float:
+        """The interval of one call: one forcing period [s]."""
+        return self.road.period
+
+    @property
+    def steps_per_period(self) -> int:
+        return self._sys.steps_per_period
+
+    @property
+    def timestep(self) -> float:
+        return float(self._sys.timesteps[0])
+
+    @property
+    def time(self) -> float:
+        """Absolute time at which the next call starts."""
+        return self.t0 + self.calls * self.road.period
+
+    def __call__(self, X) -> np.ndarray:
+        X = _finite_states(X)
+        if X.ndim != 2 or X.shape[1] != 14:
+            raise ParameterError("X", X.shape, "an array of shape (k, 14): public q then qdot")
+        k = X.shape[0]
+        if k > self._sys.n * self._sys.copies:
+            self._build(k)
+        t = self.time
+        with callback.installed():
+            out, bad = self._sys.advance(np.arange(k), X, np.full(k, t))
+        if bad.any():
+            raise DivergenceError(
+                f"simulation diverged in the forcing period starting at t = {t:.6g} s (MuJoCo bad-state "
+                f"warning, non-finite state or a stopped clock) with {describe(self.params, self.road)}",
+                time=t + self.road.period, values=describe(self.params, self.road))
+        self.calls += 1
+        return out
+
+
+def period_map(params: Params | None = None, road: Road | None = None, **kw) -> PeriodMap:
+    """The MuJoCo period map as `step(X)` (see PeriodMap; keywords as there)."""
+    return PeriodMap(params, road, **kw)
+
+
+class LockstepPeriodMaps:
+    """`step(X, ids)`: the period maps of many parameter points, advanced together.
+
+    System i holds `copies` states; a call advances the systems `ids` (X of shape
+    (len(ids), copies, 14)) by one forcing period each, call j starting at t0[i] + j T_i. A row
+    that diverges comes back as NaN (its system is then dropped by the caller, e.g.
+    analysis.exponents.lyapunov_many), and `diverged_at[i]` records the call in which it did.
+    """
+
+    def __init__(self, params: Sequence[Params] | Params, roads: Sequence[Road] | Road, *, copies: int = 2,
+                 t0=0.0, kinematics: str = "paper", steps_per_period: int | None = None, threads: int = 0,
+                 model_path=None):
+        ps, rs, ks = broadcast_runs(params, roads, kinematics)
+        if len(set(ks)) != 1:
+            raise ParameterError("kinematics", ks, "one kinematics for all systems")
+        self.params, self.roads = ps, rs
+        self._sys = Systems(ps, rs, copies=copies, kinematics=ks[0], steps_per_period=steps_per_period,
+                            threads=threads, model_path=model_path)
+        self.copies = self._sys.copies
+        self.periods = self._sys.periods
+        self.t0 = np.broadcast_to(np.asarray(t0, float), (len(ps),)).copy()
+        self.calls = 0
+        self.diverged_at = np.zeros(len(ps), np.int64)
+
+    @property
+    def steps_per_period(self) -> int:
+        return self._sys.steps_per_period
+
+    def __call__(self, X, ids) -> np.ndarray:
+        ids = np.asarray(ids, dtype=np.int64)
+        X = np.asarray(X, float)
+        c = self.copies
+        rows = (c * ids[:, None] + np.arange(c)).ravel()
+        t = np.repeat(self.t0[ids] + self.calls * self.periods[ids], c)
+        with callback.installed():
+            out, bad = self._sys.advance(rows, X.reshape(-1, 14), t)
+        self.calls += 1
+        out = out.reshape(-1, c, 14)
+        bad = bad.reshape(-1, c).any(axis=1)
+        out[bad] = np.nan
+        self.diverged_at[ids[bad]] = self.calls
+        return out
+
+
+class MujocoTangent:
+    """`tangent_step(x) -> (x_next, J)`: one forcing period of MuJoCo and its Jacobian by centred
+    finite differences, all 1 + 2*14 runs in one batch call (x, x +- h_j e_j).
+
+    h_j = eps * FD_SCALE[j] (default eps = FD_EPS = 1e-6: 1e-7 m / rad on positions, 1e-6 m/s on
+    rates). The RK4 map is smooth except where a stage crosses a damper switch (dDelta = 0) or a
+    free length (|x|^n), where its derivative jumps by O(h c); a centred difference that straddles
+    such a point averages the two one-sided derivatives. See docs/lyapunov.md for the eps scan.
+    """
+
+    def __init__(self, params: Params | None = None, road: Road | None = None, *, kinematics: str = "paper",
+                 steps_per_period: int | None = None, threads: int = 0, t0: float = 0.0, eps: float = FD_EPS,
+                 model_path=None):
+        eps = number("eps", eps, 0.0, 1e-2, lo_open=True)
+        self.h = eps * FD_SCALE
+        self.map = PeriodMap(params, road, kinematics=kinematics, steps_per_period=steps_per_period,
+                             threads=threads, t0=t0, capacity=29, model_path=model_path)
+        self.dt = self.map.dt
+
+    def __call__(self, x):
+        x = np.asarray(x, float)
+        if x.shape != (14,):
+            raise ParameterError("x", x.shape, "a state of shape (14,)")
+        E = np.diag(self.h)
+        X = np.vstack([x[None], x + E, x - E])
+        Y = self.map(X)
+        J = (Y[1:15] - Y[15:29]).T / (2 * self.h)
+        return Y[0], J
+
+
+def tangent_map(params=None, road=None, **kw) -> MujocoTangent:
+    """The MuJoCo FD tangent map of one period as `tangent_step` (see MujocoTangent)."""
+    return MujocoTangent(params, road, **kw)

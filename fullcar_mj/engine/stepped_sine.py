@@ -1,0 +1,409 @@
+"""The stepped-sine engine (Fig. 3): f swept up and down, state and road phase carried across steps.
+
+The up and the down sweep run concurrently, as two simulations of one mujoco.batch. Each sweep
+carries its state from step to step, and the road phase is continuous across the frequency steps:
+every dwell restarts MuJoCo's clock at t = 0 with the road phase psi0 set to the phase the road had
+reached at the end of the previous dwell (docs/sweep.md). Per dwell and coordinate: the amplitude
+max|x| over the second half of the dwell, min and max, the spread and the period of the
+stroboscopic points (t = k/f) of the second half. `Checkpoint` is what a run needs to continue bit
+for bit: every finished dwell, the batch's state rows and the road phases at the last boundary.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import math
+from pathlib import Path
+from typing import Callable
+
+import mujoco
+import mujoco.batch
+import numpy as np
+
+from analysis.frequency_response import find_jumps, find_regions, strobe_spread
+from analysis.periodicity import recurrence_period
+from analysis.validate import integer, number
+
+from ..model import (MAX_OMEGA_DT, MIN_STEPS_PER_PERIOD, MODEL_PATH, COORDINATES, DivergenceError,
+                     ParameterError, Params, Road, base_model, describe, max_frequency, model_fields,
+                     public_from_qpos, qpos_from_public, set_field)
+from ..model.mjcf import numeric_address
+from . import callback
+from .batch import diverged, warning_counts
+
+DIRECTIONS = ("up", "down")
+#: stroboscopic points a dwell's second half must hold for a spread and a period (period 2 needs 4)
+MIN_STROBE = 4
+#: recurrence tolerance of a dwell's strobe period, times the dwell's amplitude of that coordinate
+PERIOD_RTOL = 1e-2
+#: largest strobe period told apart in a dwell (longer ones count as not periodic)
+MAX_PERIOD = 8
+#: regions of fewer steps are dropped (an isolated unsettled dwell right after a jump is no region)
+REGION_MIN_STEPS = 2
+CHECKPOINT_FORMAT = 1
+#: the file name of a sweep's checkpoint in its output folder
+CHECKPOINT_FILE = "checkpoint.npz"
+
+
+def frequency_grid(fmin: float, fmax: float, df: float) -> np.ndarray:
+    """fmin, fmin + df, ... <= fmax (rounded to 1e-9 Hz, so 2.5 + 101 * 0.01 prints as 3.51)."""
+    n = int(math.floor((fmax - fmin) / df + 1e-9)) + 1
+    return np.round(fmin + df * np.arange(n), 9)
+
+
+@dataclasses.dataclass(frozen=True)
+class SweepSettings:
+    """Everything that determines a sweep's result (the checkpoint is tied to it)."""
+
+    fmin: float
+    fmax: float
+    df: float
+    dwell: float  #: requested dwell per frequency step [s]; each dwell is N = round(dwell/dt) steps
+    dt: float  #: requested RK4 step [s]; each step's is 1/(f n), n = round(1/(f dt)) steps per period
+    params: Params = Params()
+    road: Road = Road()  #: A, alpha, beta and the initial phase psi0; its f is not used
+    kinematics: str = "paper"
+    model: str | None = None
+    settle: int = 1  #: unrecorded dwells at each sweep's first frequency, from rest
+
+    def __post_init__(self):
+        vals = {}
+        for name in ("fmin", "fmax", "df", "dwell", "dt"):
+            vals[name] = number(name, getattr(self, name), 0.0, lo_open=True)
+            object.__setattr__(self, name, vals[name])
+        if vals["fmax"] > 100.0:
+            raise ParameterError("fmax", vals["fmax"], "<= 100 Hz")
+        if vals["fmin"] >= vals["fmax"]:
+            raise ParameterError("fmin/fmax", (vals["fmin"], vals["fmax"]), "fmin < fmax")
+        if vals["df"] > vals["fmax"] - vals["fmin"]:
+            raise ParameterError("df", vals["df"], f"<= fmax - fmin = {vals['fmax'] - vals['fmin']:g} Hz",
+                                 "a sweep needs at least two frequency steps")
+        if (vals["fmax"] - vals["fmin"]) / vals["df"] > 1e6:
+            raise ParameterError("df", vals["df"], f">= (fmax - fmin) / 1e6 = {(vals['fmax'] - vals['fmin']) / 1e6:g} Hz")
+        object.__setattr__(self, "settle", integer("settle", self.settle, 0))
+        if self.model is not None:
+            object.__setattr__(self, "model", str(Path(self.model).resolve()))
+        dt_max = MAX_OMEGA_DT / max_frequency(self.params)
+        if vals["dt"] > dt_max:
+            raise ParameterError("dt", vals["dt"], f"in (0, {dt_max:.3g}] s",
+                                 f"RK4 accuracy needs omega_max dt <= {MAX_OMEGA_DT}")
+        if self.nstep < 2:
+            raise ParameterError("dwell", vals["dwell"], f">= 2 dt = {2 * vals['dt']:g} s")
+        nper = self.steps_per_period(np.array([vals["fmax"]]))[0]
+        if nper < MIN_STEPS_PER_PERIOD:
+            raise ParameterError("dt", vals["dt"], f"<= 1/({MIN_STEPS_PER_PERIOD} fmax) = "
+                                 f"{1 / (MIN_STEPS_PER_PERIOD * vals['fmax']):.3g} s",
+                                 f"at least {MIN_STEPS_PER_PERIOD} steps per forcing period")
+        dts = self.timesteps(self.frequencies)
+        if dts.max() > dt_max:
+            raise ParameterError("dt", vals["dt"], f"in (0, {dt_max:.3g}] s for every step",
+                                 f"the step at fmax is {dts.max():.3g} s")
+        k = self.strobe_counts(np.array([vals["fmax"]]))[0]
+        if k < MIN_STROBE:
+            need = 2 * (MIN_STROBE + 1) / vals["fmax"]
+            raise ParameterError("dwell", vals["dwell"], f">= {need:.3g} s",
+                                 f"the second half of a dwell holds {k} stroboscopic points at fmax; "
+                                 f"the strobe spread and period need >= {MIN_STROBE}")
+
+    @property
+    def frequencies(self) -> np.ndarray:
+        """The frequency steps in increasing order (the up sweep; the down sweep is reversed)."""
+        return frequency_grid(self.fmin, self.fmax, self.df)
+
+    @property
+    def nstep(self) -> int:
+        """RK4 steps per dwell (the same for every frequency step and both directions)."""
+        return int(round(self.dwell / self.dt))
+
+    @property
+    def half(self) -> int:
+        """Steps in the recorded (second) half of a dwell."""
+        return self.nstep // 2
+
+    def steps_per_period(self, f) -> np.ndarray:
+        return np.maximum(1, np.round(1.0 / (np.asarray(f, float) * self.dt))).astype(np.int64)
+
+    def timesteps(self, f) -> np.ndarray:
+        """The RK4 step at frequency f: one period / round(1/(f dt)), so strobe instants fall on steps."""
+        return 1.0 / (np.asarray(f, float) * self.steps_per_period(f))
+
+    def strobe_counts(self, f) -> np.ndarray:
+        """Stroboscopic instants (multiples of a period from the dwell start) in the second half."""
+        nper = self.steps_per_period(f)
+        first = self.nstep - self.half
+        return self.nstep // nper - first // nper
+
+    def asdict(self) -> dict:
+        d = {k: getattr(self, k) for k in ("fmin", "fmax", "df", "dwell", "dt", "settle", "kinematics")}
+        d["params"] = self.params.asdict()
+        d["road"] = {k: v for k, v in self.road.asdict().items() if k != "f"}
+        d["model"] = self.model
+        return d
+
+    def fingerprint(self) -> dict:
+        """What a checkpoint must match to be resumed: the settings, the model file's contents and
+        the MuJoCo version (a resumed run is bit-identical only on the same MuJoCo)."""
+        d = self.asdict()
+        data = Path(self.model or MODEL_PATH).read_bytes()
+        d["model_sha256"] = hashlib.sha256(data).hexdigest()
+        d["mujoco"] = mujoco.__version__
+        return d
+
+
+@dataclasses.dataclass
+class SweepResult:
+    """Per-dwell results of both sweeps; arrays are indexed [direction (0 up, 1 down), step, ...]
+    in sweep order (f increases along the up sweep and decreases along the down sweep).
+
+    amp, xmin, xmax (2, n, 7): max|x|, min x, max x over the second half of each dwell.
+    spread (2, n, 7): max - min of the second half's stroboscopic points (NaN where the second half
+    holds fewer than MIN_STROBE of them); period (2, n, 7): the strobe period of those points (1
+    period-1, p >= 2 period-p, 0 not periodic, -1 not assessed). f, psi0, t_end, dt (2, n):
+    frequency, road phase at the dwell start (t = 0), MuJoCo time at its end, RK4 step. done:
+    dwells finished.
+    """
+
+    settings: SweepSettings
+    f: np.ndarray
+    amp: np.ndarray
+    xmin: np.ndarray
+    xmax: np.ndarray
+    spread: np.ndarray
+    period: np.ndarray
+    psi0: np.ndarray
+    t_end: np.ndarray
+    dt: np.ndarray
+    n_strobe: np.ndarray
+    done: int = 0
+
+    ARRAYS = ("f", "amp", "xmin", "xmax", "spread", "period", "psi0", "t_end", "dt", "n_strobe")
+
+    @classmethod
+    def empty(cls, settings: SweepSettings) -> "SweepResult":
+        up = settings.frequencies
+        n = up.size
+        f = np.stack([up, up[::-1]])
+        nan7 = lambda: np.full((2, n, 7), np.nan)  # noqa: E731
+        return cls(settings=settings, f=f, amp=nan7(), xmin=nan7(), xmax=nan7(), spread=nan7(),
+                   period=np.full((2, n, 7), -1, np.int64), psi0=np.full((2, n), np.nan),
+                   t_end=np.full((2, n), np.nan), dt=settings.timesteps(f),
+                   n_strobe=settings.strobe_counts(f), done=0)
+
+    @property
+    def n(self) -> int:
+        return self.f.shape[1]
+
+    @property
+    def complete(self) -> bool:
+        return self.done == self.n
+
+    def arrays(self) -> dict:
+        return {k: getattr(self, k) for k in self.ARRAYS}
+
+    def assessed(self, d: int) -> np.ndarray:
+        """Finished steps of direction d whose strobe spread and period exist."""
+        ok = np.zeros(self.n, bool)
+        ok[:self.done] = self.n_strobe[d, :self.done] >= MIN_STROBE
+        return ok
+
+    def jumps(self, direction: str, coordinate: str, **kwargs):
+        d, j = DIRECTIONS.index(direction), COORDINATES.index(coordinate)
+        if self.done < 2:
+            return []
+        return find_jumps(self.f[d, :self.done], self.amp[d, :self.done, j], **kwargs)
+
+    def regions(self, direction: str, coordinate: str, min_steps: int = REGION_MIN_STEPS):
+        d, j = DIRECTIONS.index(direction), COORDINATES.index(coordinate)
+        ok = self.assessed(d)
+        if ok.sum() < 2:
+            return []
+        return find_regions(self.f[d, ok], self.spread[d, ok, j], self.amp[d, ok, j],
+                            period=self.period[d, ok, j], min_steps=min_steps)
+
+
+def dwell_features(q: np.ndarray, strobe_idx: np.ndarray) -> tuple:
+    """amp, min, max (7,) of the second-half states q (M, 7), and spread, period (7,) of the
+    strobe points q[strobe_idx] (NaN / -1 if there are fewer than MIN_STROBE)."""
+    amp = np.abs(q).max(axis=0)
+    xmin, xmax = q.min(axis=0), q.max(axis=0)
+    spread = np.full(7, np.nan)
+    period = np.full(7, -1, np.int64)
+    if strobe_idx.size >= MIN_STROBE:
+        pts = q[strobe_idx]
+        for j in range(7):
+            spread[j] = strobe_spread(pts[:, j])
+            period[j] = recurrence_period(pts[:, j], PERIOD_RTOL * amp[j], max_period=MAX_PERIOD)[0]
+    return amp, xmin, xmax, spread, period
+
+
+@dataclasses.dataclass
+class Checkpoint:
+    """A sweep that can continue bit for bit: its result so far, the batch's state rows (2, nstate)
+    and the road phases (2,) at the last finished dwell boundary, and what the settling dwells did
+    (settled: whether they were run, so a resumed run never runs them again nor skips them)."""
+
+    result: SweepResult
+    state: np.ndarray
+    psi: np.ndarray
+    settled: bool
+
+    def arrays(self) -> dict:
+        return dict(state=self.state, psi=self.psi, done=np.array(self.result.done),
+                    settled=np.array(self.settled), **self.result.arrays())
+
+    def fields(self) -> dict:
+        """The metadata a checkpoint file carries next to the arrays."""
+        return {"checkpoint_format": CHECKPOINT_FORMAT, "fingerprint": self.result.settings.fingerprint(),
+                "done": self.result.done}
+
+    @classmethod
+    def restore(cls, arrays: dict, meta: dict, settings: SweepSettings) -> "Checkpoint":
+        """The checkpoint of arrays/meta (as written from `arrays()`/`fields()`), checked against
+        settings: ParameterError("checkpoint", ...) naming what does not fit."""
+        if meta.get("checkpoint_format") != CHECKPOINT_FORMAT:
+            raise ParameterError("checkpoint", meta.get("checkpoint_format"),
+                                 f"a sweep checkpoint of format {CHECKPOINT_FORMAT}")
+        diff = _first_difference(meta.get("fingerprint"), settings.fingerprint())
+        if diff is not None:
+            key, old, new = diff
+            raise ParameterError("checkpoint", "settings", "the settings the checkpoint was made with",
+                                 f"{key} was {old!r} there and is {new!r} now")
+        n = settings.frequencies.size
+        missing = [k for k in ("state", "psi", "done", "settled") + SweepResult.ARRAYS if k not in arrays]
+        if missing:
+            raise ParameterError("checkpoint", "arrays", "a complete sweep checkpoint", "missing " + ", ".join(missing))
+        done = int(arrays["done"])
+        if not 0 <= done <= n:
+            raise ParameterError("checkpoint", done, f"done in [0, {n}] dwells")
+        state, psi = np.asarray(arrays["state"], float), np.asarray(arrays["psi"], float)
+        if not (np.all(np.isfinite(state)) and np.all(np.isfinite(psi)) and psi.shape == (2,)):
+            raise ParameterError("checkpoint", "state", "a finite state and two road phases")
+        res = SweepResult(settings=settings, done=done, **{k: np.asarray(arrays[k]) for k in SweepResult.ARRAYS})
+        if res.amp.shape != (2, n, 7) or not np.all(np.isfinite(res.amp[:, :done])):
+            raise ParameterError("checkpoint", "amp", f"finite amplitudes of shape (2, {n}, 7) for the {done} dwells done")
+        return cls(result=res, state=state, psi=psi, settled=bool(arrays["settled"]))
+
+
+def _first_difference(a, b, prefix=""):
+    if isinstance(a, dict) and isinstance(b, dict):
+        for k in list(a) + [k for k in b if k not in a]:
+            d = _first_difference(a.get(k), b.get(k), f"{prefix}{k}.")
+            if d is not None:
+                return d
+        return None
+    return None if a == b else (prefix.rstrip("."), a, b)
+
+
+class StopSweep(Exception):
+    """Raised by run_sweep after stop_after dwells (a debugging aid, e.g. to test --resume)."""
+
+
+def run_sweep(settings: SweepSettings, *, threads: int = 2, resume: Checkpoint | None = None,
+              checkpoint: Callable[[Checkpoint], None] | None = None,
+              checkpoint_every: int = 10, stop_after: int | None = None,
+              progress: Callable[[int], None] | None = None) -> Checkpoint:
+    """Run (or continue) the up and down sweeps as two simulations of one mujoco.batch.
+
+    resume: a Checkpoint to continue from. checkpoint(ck) is called after every
+    `checkpoint_every` dwells and before returning or raising (also on KeyboardInterrupt) with the
+    state at the last finished dwell boundary. stop_after: raise StopSweep once that many dwells
+    are done in total. progress(k) gets the number of simulation steps just done. Returns the
+    final Checkpoint (its .result is the sweep).
+    """
+    s = settings
+    m = base_model(s.model, visual=False)
+    road0 = s.road.replace(f=float(s.frequencies[0]))
+    for name, value in model_fields(m, s.params, road0, s.kinematics, float(s.timesteps(s.fmin))).items():
+        set_field(m, name, value)
+    mujoco.mj_setConst(m, mujoco.MjData(m))
+    b = mujoco.batch.Batch(m, 2, 1 if threads == 1 else 2)  # two simulations: at most two threads
+    numeric = b.expand("numeric_data")
+    timestep = b.expand("opt.timestep")
+    slot_f, slot_psi0 = numeric_address(m, "f"), numeric_address(m, "psi0")
+    b.reset()
+    if resume is None:
+        ck = Checkpoint(SweepResult.empty(s), b.state.copy(), np.full(2, s.road.psi0), settled=False)
+        b.bind("qpos")[:] = qpos_from_public(np.zeros(7))
+        b.bind("qvel")[:] = 0.0
+        b.bind("time")[:] = 0.0
+    else:
+        ck = resume
+        if ck.state.shape != b.state.shape:
+            raise ParameterError("checkpoint", "state", f"a state of shape {b.state.shape}",
+                                 f"the checkpoint holds {ck.state.shape}")
+        b.state[:] = ck.state
+    res, psi = ck.result, ck.psi.copy()
+    ck.psi = psi
+    n, N, half = res.n, s.nstep, s.half
+    first = N - half
+    time_ = b.bind("time")
+    last_saved = res.done
+
+    def save():
+        nonlocal last_saved
+        if checkpoint is not None:
+            checkpoint(ck)
+        last_saved = res.done
+
+    def dwell(fk, dtk, k):
+        """One dwell of both simulations at frequencies fk from t = 0 with road phases psi; record
+        its features in row k (None: a settling dwell), advance psi to the phase reached."""
+        for d in range(2):
+            numeric[d, slot_f] = fk[d]
+            numeric[d, slot_psi0] = psi[d]
+            timestep[d] = dtk[d]
+        b.set_const()
+        time_[:] = 0.0
+        before = warning_counts(b)
+        b.step(nstep=first)
+        if progress is not None:
+            progress(2 * first)
+        rec = b.rollout(half, record=("qpos",))["qpos"]
+        if progress is not None:
+            progress(2 * half)
+        bad = diverged(b, before, t_end=N * dtk, timestep=dtk)
+        bad |= ~np.all(np.isfinite(rec), axis=(1, 2))
+        if bad.any():
+            d = int(np.argmax(bad))
+            values = describe(s.params, s.road, direction=DIRECTIONS[d], f=float(fk[d]))
+            raise DivergenceError(
+                f"the {DIRECTIONS[d]} sweep diverged in its dwell at f = {fk[d]:g} Hz (MuJoCo "
+                f"bad-state warning, non-finite state or a stopped clock) with {values}", values=values)
+        t_end = time_.copy()
+        for d in range(2):
+            if k is not None:
+                q = public_from_qpos(rec[d])
+                # rec[i] is the state after step first + 1 + i; strobe instants are multiples of nper
+                p = int(s.steps_per_period(fk[d]))
+                j = np.arange((first // p + 1) * p, N + 1, p)
+                (res.amp[d, k], res.xmin[d, k], res.xmax[d, k], res.spread[d, k],
+                 res.period[d, k]) = dwell_features(q, j - first - 1)
+                res.psi0[d, k] = psi[d]
+                res.t_end[d, k] = t_end[d]
+            # the phase the road reached, as the callback computes it: omega t + psi0
+            psi[d] = math.fmod(2 * math.pi * fk[d] * t_end[d] + psi[d], 2 * math.pi)
+
+    try:
+        with callback.installed():
+            if not ck.settled:
+                # unrecorded dwells at the first frequency of each sweep, from rest: the recorded
+                # sweep starts on the settled response, as the paper's down sweep starts from the
+                # end of its up sweep
+                for _ in range(s.settle):
+                    dwell(res.f[:, 0], res.dt[:, 0], None)
+                ck.state, ck.settled = b.state.copy(), True
+            while res.done < n:
+                k = res.done
+                if stop_after is not None and k >= stop_after:
+                    raise StopSweep(f"stopped after {k} dwells")
+                dwell(res.f[:, k], res.dt[:, k], k)
+                res.done = k + 1
+                ck.state = b.state.copy()
+                if res.done - last_saved >= checkpoint_every and res.done < n:
+                    save()
+    except BaseException:  # StopSweep, KeyboardInterrupt, DivergenceError: keep the finished dwells
+        save()
+        raise
+    save()
+    return ck

@@ -1,0 +1,240 @@
+"""The paper's quantitative claims against our outputs: one Claim per statement of sections 3-4.
+
+Every "ours" value is read from a stage's outputs (stages.py); the paper's values come from
+paper.py. Status: agrees, close, differs, missing (a paper feature not found), outside (not
+computed at this fidelity).
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import json
+from pathlib import Path
+
+import numpy as np
+
+from analysis.classify import MAX_PERIOD, PERIOD_TOL
+from analysis.periodicity import recurrence_period
+
+from ..model import COORDINATES
+from . import paper
+from .stages import npz_meta
+from .sweep_tables import MATCH_TOL
+
+#: non-periodic alpha values at most this far apart are one band [deg] (short periodic windows
+#: inside a chaotic band, which Fig. 5 shows, do not split it)
+BAND_GAP_DEG = 5.0
+#: the paper's band and ours are compared when they overlap within this margin [deg]
+BAND_MARGIN_DEG = 10.0
+NONPERIODIC = ("chaotic", "quasi-periodic")
+#: the simultaneity claim tests each coordinate's strobe sequence for a period <= MAX_PERIOD to
+#: PERIOD_TOL x its largest |value| (analysis.classify's tolerance: a looser 1e-2 takes thin tori
+#: near a 1:15 resonance for period 15 in some coordinates only)
+SIMULTANEITY_RTOL, SIMULTANEITY_MAX_PERIOD = PERIOD_TOL, MAX_PERIOD
+#: the claim holds when this share of the alpha values has all coordinates periodic or none
+SIMULTANEITY_SHARE = 0.95
+
+
+def _periodic(x: np.ndarray) -> bool:
+    return recurrence_period(x, SIMULTANEITY_RTOL * float(np.abs(x).max()), max_period=SIMULTANEITY_MAX_PERIOD)[0] > 0
+
+
+@dataclasses.dataclass
+class Claim:
+    figure: str
+    claim: str
+    paper: str
+    ours: str
+    difference: str
+    reading: str
+    status: str  #: agrees, close, differs, missing (a paper feature not found), outside (not computed)
+
+    def row(self) -> list[str]:
+        return list(dataclasses.astuple(self))
+
+
+CLAIM_HEADER = [f.name for f in dataclasses.fields(Claim)]
+
+
+def read_csv(path: Path) -> list[dict]:
+    with open(path, newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def _direction(d: str) -> str:
+    return "f increasing" if d == "up" else "f decreasing"
+
+
+def sweep_claims(folder: Path) -> list[Claim]:
+    """Section 3: every jump and region of PAPER_FEATURES, from the sweep's comparison.csv (found by
+    fullcar_mj.sweep.comparison_rows on the computed response), with the nearest found feature for
+    the ones not found."""
+    meta = npz_meta(folder / "sweep.npz")
+    s = meta["settings"]
+    jumps, regions = read_csv(folder / "jumps.csv"), read_csv(folder / "regions.csv")
+    out = []
+    for r in read_csv(folder / "comparison.csv"):
+        if not r["paper_hz"]:
+            continue  # a feature the paper does not report (listed in the figure's section)
+        d, c, kind, st = r["direction"], r["coordinate"], r["feature"], r["status"]
+        note = r["paper_note"]
+        claim = f"{c}, {_direction(d)}: {kind}" + ("" if note == kind else f" ({note})")
+        paper_value = f"{r['paper_hz']} Hz"
+        if st in ("match", "weak"):
+            ours, diff = f"{r['found_hz']} Hz", f"{float(r['delta_hz']):+.3f} Hz"
+            reading = (f"jump {r['found_detail']}" if st == "match" else
+                       f"a smaller step, {r['found_detail']}, below the 20 % jump threshold (found at 5 %)")
+            status = "agrees" if st == "match" else "close"
+        elif st == "overlap":
+            lo, hi = (float(x) for x in r["delta_hz"].split("/"))
+            ours, diff = f"{r['found_hz']} Hz", f"{lo:+.3f} / {hi:+.3f} Hz (start / end)"
+            reading = f"found {r['found_detail']}"
+            status = "agrees" if max(abs(lo), abs(hi)) <= MATCH_TOL else "close"
+        elif st == "outside":
+            ours = f"not swept (grid {s['fmin']:g}-{s['fmax']:g} Hz)"
+            diff, reading, status = "not computed", "outside this fidelity's frequency grid", "outside"
+        else:  # missing: the nearest feature of the same kind, direction and coordinate
+            target = float(r["paper_hz"].split("-")[0])
+            if kind == "jump":
+                cand = [(abs(0.5 * (float(j["f_before"]) + float(j["f_after"])) - target),
+                         0.5 * (float(j["f_before"]) + float(j["f_after"]))) for j in jumps
+                        if j["direction"] == d and j["coordinate"] == c]
+            else:
+                cand = [(min(abs(float(g["f_lo"]) - target), abs(float(g["f_hi"]) - target)),
+                         f"{float(g['f_lo']):g}-{float(g['f_hi']):g}") for g in regions
+                        if g["direction"] == d and g["coordinate"] == c]
+            if cand:
+                dist, near = min(cand, key=lambda x: x[0])
+                ours = f"none within {MATCH_TOL:g} Hz; nearest {kind} {near if isinstance(near, str) else f'{near:.4g}'} Hz"
+                diff = f"{dist:.3f} Hz to the nearest"
+            else:
+                ours, diff = f"no {kind} of {c} in this direction", f"{len(jumps) + len(regions)} features elsewhere"
+            reading, status = f"not found (grid df = {s['df']:g} Hz, {s['dwell']:g} s per step)", "missing"
+        out.append(Claim("Fig. 3", claim, paper_value, ours, diff, reading, status))
+    return out
+
+
+def bands(values: np.ndarray, flag: np.ndarray, gap: float = BAND_GAP_DEG) -> list[tuple[float, float, int]]:
+    """Maximal runs of flagged values, consecutive ones at most `gap` apart: (lo, hi, count)."""
+    v = np.sort(values[flag])
+    out = []
+    for x in v:
+        if out and x - out[-1][1] <= gap + 1e-9:
+            out[-1] = (out[-1][0], x, out[-1][2] + 1)
+        else:
+            out.append((x, x, 1))
+    return out
+
+
+def format_bands(bands) -> str:
+    return ", ".join(f"{lo:g}-{hi:g}" for lo, hi, _ in bands) if bands else "none"
+
+
+def alpha_claims(folder: Path) -> list[Claim]:
+    """Section 4: the chaotic alpha ranges of Fig. 4, from the labels bifurcate --lyapunov computed
+    (analysis.classify on the strobe points with lambda1)."""
+    with np.load(folder / "bifurcation.npz") as z:
+        values, labels, q = z["values"], z["label"].astype(str), z["q"]
+    nonper = np.isin(labels, NONPERIODIC)
+    ours_np, ours_ch = bands(values, nonper), bands(values, labels == "chaotic")
+    vmin, vmax = float(values.min()), float(values.max())
+    out = []
+    for lo, hi in paper.ALPHA_BANDS:
+        lo_eff, hi_eff = max(lo, vmin), min(hi, vmax)  # "290 <= alpha < 360": to the grid's end
+        over = [b for b in ours_np if b[0] <= hi + BAND_MARGIN_DEG and b[1] >= lo - BAND_MARGIN_DEG]
+        inside = (values >= lo) & (values <= hi)
+        frac = float(nonper[inside].mean()) if inside.any() else float("nan")
+        chaotic_in = [b for b in ours_ch if b[0] <= hi and b[1] >= lo]
+        n_ch = int((labels[inside] == "chaotic").sum())
+        claim = f"chaotic responses possible for {lo:g} <= alpha <= {hi:g} deg"
+        if over:
+            flo, fhi = min(b[0] for b in over), max(b[1] for b in over)
+            ours = f"non-periodic {flo:g}-{fhi:g} deg"
+            diff = f"{flo - lo_eff:+g} / {fhi - hi_eff:+g} deg (start / end)"
+            status = "agrees" if max(abs(flo - lo_eff), abs(fhi - hi_eff)) <= 2 * BAND_GAP_DEG else "close"
+        else:
+            ours, diff, status = "periodic throughout", f"{frac:.0%} of the values non-periodic", "differs"
+        reading = (f"{frac:.0%} of the {int(inside.sum())} values in the paper's range are non-periodic; "
+                   f"chaotic (lambda1 > 0) at {n_ch}" + (f", in {format_bands(chaotic_in)} deg" if n_ch else ""))
+        out.append(Claim("Fig. 4", claim, f"{lo:g}-{hi:g} deg", ours, diff, reading, status))
+    out.append(simultaneity_claim(values, q))
+    return out
+
+
+def simultaneity_claim(values: np.ndarray, q: np.ndarray) -> Claim:
+    """Section 4: "the responses of sprung mass and unsprung masses become chaotic simultaneously":
+    per alpha, is each coordinate's strobe sequence periodic (period <= 16, to 0.1 % of its own
+    amplitude), and do all seven agree?"""
+    ok = np.all(np.isfinite(q), axis=(1, 2))
+    periodic = np.array([[_periodic(q[i, :, j])
+                          for j in range(q.shape[2])] for i in np.flatnonzero(ok)]).reshape(-1, q.shape[2])
+    agree = periodic.all(axis=1) | ~periodic.any(axis=1)
+    bad = values[ok][~agree]
+    n = int(ok.sum())
+    shown = ", ".join(f"{v:g}" for v in bad[:12]) + (", ..." if bad.size > 12 else "")
+    return Claim("Fig. 4", "body and wheels become chaotic simultaneously (all seven coordinates)",
+                 "simultaneously", f"all seven periodic or all non-periodic at {int(agree.sum())} of {n} values",
+                 f"{bad.size} values disagree", (f"disagreeing alpha [deg]: {shown}" if bad.size else
+                 "no alpha where some coordinates are periodic and others not") +
+                 f" (strobe period <= {SIMULTANEITY_MAX_PERIOD} to {SIMULTANEITY_RTOL:g} x each coordinate's "
+                 "amplitude)", "agrees" if agree.mean() >= SIMULTANEITY_SHARE else "differs")
+
+
+def fig5_claim(folder: Path) -> Claim:
+    with np.load(folder / "lyapunov_alpha.npz") as z:
+        values, labels, lam = z["values"], z["label"].astype(str), z["lambda1"]
+    n = len(values)
+    counts = {k: int((labels == k).sum()) for k in ("periodic", "quasi-periodic", "chaotic", "divergent")}
+    both = counts["periodic"] > 0 and counts["chaotic"] > 0
+    periodic_bands = bands(values, labels == "periodic", gap=float(np.min(np.diff(values))) if n > 1 else 1.0)
+    ours = (f"chaotic {counts['chaotic']}, periodic {counts['periodic']}, quasi-periodic "
+            f"{counts['quasi-periodic']} of {n} values")
+    lam_ok = lam[np.isfinite(lam)]
+    diff = "none: both kinds present" if both else "periodic or chaotic windows missing"
+    reading = (f"lambda1 from {lam_ok.min():+.3f} to {lam_ok.max():+.3f} 1/s; periodic windows at "
+               f"{format_bands(periodic_bands)} deg") if lam_ok.size else "no finite lambda1"
+    return Claim("Fig. 5", "34-136 deg: periodic and chaotic motions alternate (lambda1 < 0 and > 0)",
+                 "both observed", ours, diff, reading, "agrees" if both else "differs")
+
+
+def lyapunov_claims(folder: Path) -> list[Claim]:
+    """Section 4: the seven Wolf exponents (bits/s) and the chaos at alpha = 58 deg they support."""
+    res = json.loads((folder / "lyapunov.json").read_text())
+    lam, err = res["lambda1_bits"], res["lambda1_err_bits"]
+    window = f"t = {res['transient_s']:g}-{res['transient_s'] + res['duration_s']:g} s"
+    nsig = lam / err if err > 0 else float("inf")
+    out = [Claim("Sec. 4", "the motion at alpha = 58 deg is chaotic (dominant exponent > 0)",
+                 f"> 0 ({min(paper.WOLF_BITS.values()):g}-{max(paper.WOLF_BITS.values()):g} "
+                 "bits/s by signal)", f"lambda1 = {lam:.4f} +- {err:.4f} bits/s (Benettin, {window})",
+                 f"{nsig:+.1f} standard errors from 0",
+                 "the system's exponent: positive, so chaotic" if nsig > 3 else
+                 "not positive beyond 3 standard errors", "agrees" if nsig > 3 else "differs")]
+    for name in COORDINATES:
+        w = res["wolf"][name]
+        paper_value = w["paper_bits"]
+        if w["lambda1_bits"] is None:
+            out.append(Claim("Sec. 4", f"Wolf exponent of {name}", f"{paper_value:g} bits/s",
+                             "no estimate", "not computed", f"Wolf's method failed: {w['reason']}", "missing"))
+            continue
+        x, e = w["lambda1_bits"], w["stderr_bits"]
+        ratio = x / paper_value if paper_value else float("inf")
+        same_sign = (x > 0) == (paper_value > 0)
+        out.append(Claim("Sec. 4", f"Wolf exponent of {name} ({window})", f"{paper_value:g} bits/s",
+                         f"{x:.3f} +- {e:.3f} bits/s", f"{x - paper_value:+.3f} bits/s ({ratio:.3g} x the paper's)",
+                         f"{'positive' if x > 0 else 'not positive'}, {'as' if same_sign else 'unlike'} the "
+                         f"paper's; the system's lambda1 is {lam:.3f} bits/s, which every signal should give",
+                         "agrees" if abs(x - paper_value) <= max(3 * e, 0.05) else "differs"))
+    return out
+
+
+def claims_for(stage: str, folder: Path) -> list[Claim]:
+    if stage == "fig3":
+        return sweep_claims(folder)
+    if stage == "fig4":
+        return alpha_claims(folder)
+    if stage == "fig5":
+        return [fig5_claim(folder)]
+    if stage == "lyapunov":
+        return lyapunov_claims(folder)
+    return []

@@ -1,0 +1,167 @@
+"""The reproduction's report: REPORT.md with each figure next to the paper's description, the claim
+table, the decisions that could explain differences, and the stages that made it (claims.json
+holds the table with all metadata).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+
+import numpy as np
+
+from . import output
+from .claims import BAND_GAP_DEG, CLAIM_HEADER, NONPERIODIC, bands, format_bands, claims_for, read_csv
+from .stages import FIDELITY_NOTES, REPORT_ORDER, ROOT, STAGES, npz_meta
+
+
+def _md_cell(x) -> str:
+    return str(x).replace("|", "\\|").replace("\n", " ")
+
+
+def _md_table(header, rows) -> str:
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    lines += ["| " + " | ".join(_md_cell(x) for x in r) + " |" for r in rows]
+    return "\n".join(lines)
+
+
+def _our_figure_note(name: str, folder: Path) -> str:
+    """One line of what our run did, from the stage's own metadata."""
+    if name == "fig3":
+        m = npz_meta(folder / "sweep.npz")
+        s = m["settings"]
+        rows = [r for r in read_csv(folder / "comparison.csv") if r["status"] == "extra"]
+        extra = "; ".join(f"{r['direction']} {r['coordinate']} {r['feature']} {r['found_hz']} Hz ({r['found_detail']})"
+                          for r in rows[:8])
+        return (f"{s['fmin']:g}-{s['fmax']:g} Hz, df = {s['df']:g} Hz, {s['dwell']:g} s per step, dt ~ {s['dt']:g} s, "
+                f"alpha = {s['road']['alpha']:g} deg. Features found that the paper does not report ({len(rows)}): "
+                + (extra + ("; ..." if len(rows) > 8 else "") if rows else "none") + " (all in comparison.csv).")
+    if name == "fig4":
+        with np.load(folder / "bifurcation.npz") as z:
+            m, labels, values = output.load_meta(z), z["label"].astype(str), z["values"]
+        c = {k: int((labels == k).sum()) for k in ("periodic", "quasi-periodic", "chaotic", "divergent")}
+        return (f"{len(values)} values {values.min():g}-{values.max():g} deg, {m['periods']} cycles from rest, last "
+                f"{m['keep']} strobe points; label per value from lambda1 ({m['lyapunov']['periods']} periods) and "
+                f"the strobe points: {c['chaotic']} chaotic, {c['quasi-periodic']} quasi-periodic, {c['periodic']} "
+                f"periodic, {c['divergent']} divergent. Non-periodic bands: "
+                f"{format_bands(bands(values, np.isin(labels, NONPERIODIC)))} deg; chaotic: "
+                f"{format_bands(bands(values, labels == 'chaotic'))} deg.")
+    if name == "fig5":
+        with np.load(folder / "lyapunov_alpha.npz") as z:
+            m = output.load_meta(z)
+        return (f"{len(m['values'])} values of alpha, each from rest: {m['transient_s']:g} s transient, lambda1 "
+                f"accumulated over {m['duration_s']:g} s (Benettin two-trajectory); colour = label.")
+    if name == "fig6":
+        m = npz_meta(folder / "poincare.npz")
+        return (f"{m['n_points']} stroboscopic points after {m['transient_periods']} forcing periods from rest, "
+                f"{m['steps_per_period']} RK4 steps per period.")
+    if name == "fig7":
+        with np.load(folder / "timeresponse.npz") as z:
+            t = z["t"]
+        return f"t = {t[0]:g}-{t[-1]:g} s of the run from rest (the paper's window is not stated)."
+    res = json.loads((folder / "lyapunov.json").read_text())
+    sp = res.get("spectrum")
+    line = (f"lambda1 = {res['lambda1']:.4f} +- {res['lambda1_err']:.4f} 1/s over {res['duration_s']:g} s after "
+            f"{res['transient_s']:g} s (running estimate in the figure).")
+    if sp:
+        line += (" QR spectrum [1/s]: " + ", ".join(f"{x:.3f}" for x in sp["exponents"][:4]) + ", ..., "
+                 f"sum {sp['sum']:.2f} (a dissipative system: the sum is negative; not in the paper).")
+    return line
+
+
+def _copy(src: Path, dst: Path) -> Path:
+    return output.save_bytes(dst, Path(src).read_bytes())
+
+
+def write_report(out: Path, fidelity: str, records: dict, command: str, total_wall: float) -> dict:
+    """REPORT.md, fig*.png and claims.json in out, from the stages cached there."""
+    out = Path(out)
+    docs = Path(os.path.relpath(ROOT / "docs", out.resolve())).as_posix()  # links work from out
+    claims, sections, stage_rows, absent = [], [], [], []
+    for name in REPORT_ORDER:
+        st, folder = STAGES[name], out / "cache" / name
+        rec = records.get(name)
+        if rec is None:
+            absent.append(name)
+            sections.append(f"### {st.title}\n\nNot run: `python -m fullcar_mj.reproduce --fidelity {fidelity} "
+                            f"--only {name}` makes it.\n")
+            continue
+        png = _copy(folder / st.outputs[0], out / f"{name}.png")
+        claims += claims_for(name, folder)
+        sections.append(f"### {st.title}\n\n![{name}]({png.name})\n\n*The paper:* {st.paper_figure}\n\n"
+                        f"*Here:* {_our_figure_note(name, folder)}\n")
+        stage_rows.append([name, f"`{rec['command']}`", f"{rec['wall_s']:.1f}", "cached" if rec["cached"] else "ran"])
+    counts = {k: sum(c.status == k for c in claims) for k in ("agrees", "close", "differs", "missing", "outside")}
+    verbs = {"agrees": "agree", "close": "close", "differs": "differ", "missing": "missing",
+             "outside": "not computed"}
+    summary = ", ".join(f"{v} {verbs[k]}" for k, v in counts.items() if v)
+    meta = output.metadata(command=command, job="reproduce", fidelity=fidelity, fidelity_note=FIDELITY_NOTES[fidelity],
+                       stages={k: dict(command=v["command"], wall_s=v["wall_s"], cached=v["cached"],
+                                       fingerprint=v["fingerprint"]) for k, v in records.items()},
+                       total_wall_s=round(total_wall, 3), counts=counts, absent=absent)
+    output.save_json(out / "claims.json", dict(meta=meta, header=CLAIM_HEADER, rows=[c.row() for c in claims]))
+    stage_wall = sum(r["wall_s"] for r in records.values())
+    v = meta["versions"]
+    text = "\n".join([
+        f"# Reproduction of Zhu & Ishitobi (2006) in MuJoCo: fidelity `{fidelity}`",
+        "",
+        f"Written by `{command}` on {meta['created']} (git {v['git_commit']}, mujoco {v['mujoco']}, numpy "
+        f"{v['numpy']}, scipy {v['scipy']}, Python {v['python']}). Fidelity `{fidelity}`: "
+        f"{FIDELITY_NOTES[fidelity]}. The stages took {stage_wall:.0f} s ({stage_wall / 60:.1f} min) when they "
+        f"ran; this command took {total_wall:.0f} s, as cached stages are not rerun. Every value in the claim table is read from "
+        "the stage outputs in `cache/`; `claims.json` holds the table with all metadata, and every PNG carries "
+        "its own in its Description chunk.",
+        "",
+        f"**Agreement:** {len(claims)} quantitative claims of the paper: {summary}."
+        + (f" Stages not in this report: {', '.join(absent)}." if absent else ""),
+        "",
+        "Status: *agrees*: a jump within 0.15 Hz, a region whose ends are within 0.15 Hz, an alpha band whose "
+        f"ends are within {2 * BAND_GAP_DEG:g} deg, a Wolf exponent within 3 standard errors or 0.05 bits/s; "
+        "*close*: found, but weaker (a step between 5 % and 20 %) or farther; *differs*: a value outside "
+        "those margins, or the opposite finding; *missing*: not found; *outside*: not computed at this "
+        "fidelity.",
+        "",
+        "## Figures",
+        "",
+        *sections,
+        "## Claims",
+        "",
+        _md_table(CLAIM_HEADER, [c.row() for c in claims]),
+        "",
+        "Section 3 (Fig. 3) rows come from `cache/fig3/comparison.csv` (fullcar_mj.sweep: jumps by "
+        "analysis.response.find_jumps, regions by the period of the stroboscopic points); the alpha bands from "
+        "the label of every alpha of Fig. 4 (analysis.classify with lambda1): non-periodic (chaotic or "
+        f"quasi-periodic) values at most {BAND_GAP_DEG:g} deg apart form one band, as a short periodic window "
+        "does not split the paper's bands (Fig. 5 shows such windows inside 38-136 deg).",
+        "",
+        "## Modelling and method decisions that could explain differences",
+        "",
+        "- The equations are SPEC's corrected ones: the printed paper has typos (signs, a missing factor) "
+        f"resolved as in [docs/model.md]({docs}/model.md#typos-of-the-printed-paper-and-how-they-are-resolved); "
+        "the paper's small-angle corner kinematics is used (`--kinematics rigid` shows what it changes: 3 % in "
+        "roll at A = 6 cm).",
+        "- Integrator: fixed-step RK4 with a whole number of steps per forcing period (128 by default, 1 ms "
+        "in sweeps), against the paper's MATLAB Runge-Kutta with absolute tolerance 1e-6. Chaotic trajectories "
+        "are not reproducible point by point between integrators: alpha bands, attractor shapes and exponents "
+        f"are, single points of a chaotic run are not ([docs/model.md]({docs}/model.md#numerics)).",
+        "- Jumps and regions of Fig. 3 are found by fixed rules (a step of 20 % of the amplitude and 5 times its "
+        "neighbours; a region = at least two steps without period 1), where the paper reads its plot by eye; "
+        f"the paper's Fig. 3 itself is not in the text we have ([docs/sweep.md]({docs}/sweep.md)).",
+        "- Chaos in Fig. 4 is read from a label per alpha (lambda1 with its standard error and the "
+        "strobe points' structure), where the paper reads the scatter; quasi-periodic (torus) motion also "
+        f"scatters and counts as non-periodic here ([docs/lyapunov.md]({docs}/lyapunov.md)).",
+        "- The paper's seven Wolf exponents range from 0.001 to 0.501 bits/s, although all signals of one "
+        "attractor have the same largest exponent; ours come from Wolf's algorithm with our embedding "
+        "(6 dimensions, delay T/4) and the system exponent from Benettin's method, which the Wolf values "
+        f"should approach ([docs/lyapunov.md]({docs}/lyapunov.md)).",
+        "",
+        "## Stages",
+        "",
+        _md_table(["stage", "command", "wall [s]", "this run"], stage_rows),
+        "",
+    ])
+    output.save_bytes(out / "REPORT.md", text.encode())
+    return meta
+
+

@@ -1,0 +1,203 @@
+"""The reproduction's stages: which job makes each figure of the paper, with which arguments per
+fidelity, and the cache that skips a stage whose inputs have not changed.
+
+A stage runs its job (python -m fullcar_mj.<job>, in-process) into OUT/cache/<stage>/. Its
+fingerprint is what determines its numbers: its arguments, the model file, the source files that
+compute them and the library versions (--threads is left out: batches are bit-identical across
+thread counts). stage.json records the fingerprint; a stage is cached only if it finished with the
+same fingerprint and every output it lists is there and readable.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import importlib
+import json
+import shutil
+import time
+import zipfile
+from pathlib import Path
+
+import mujoco
+import numpy as np
+import scipy
+
+from ..engine.stepped_sine import CHECKPOINT_FILE
+from . import output, paper
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+@dataclasses.dataclass(frozen=True)
+class Stage:
+    name: str
+    title: str
+    job: str  #: the module run as the job (python -m <job>)
+    sources: tuple[str, ...]  #: globs (relative to the repository) of the code that computes its numbers
+    outputs: tuple[str, ...]  #: files the report reads; the first PNG is the figure
+
+    @property
+    def paper_figure(self) -> str:
+        """What the paper's figure shows (paper.FIGURES)."""
+        return paper.FIGURES[self.name]
+
+    def main(self, argv: list[str]) -> int:
+        return importlib.import_module(self.job).main(argv)
+
+
+#: every stage depends on the model, the engine and the reference layers and the shared job code
+_CORE = ("models/fullcar.xml", "fullcar_mj/model/*.py", "fullcar_mj/engine/*.py", "fullcar_mj/engine/csrc/*.c",
+         "fullcar_mj/jobs/cli.py", "analysis/validate.py")
+_LYAP = ("fullcar_mj/jobs/exponents.py", "analysis/exponents.py", "analysis/classify.py",
+         "analysis/periodicity.py")
+
+STAGES = {
+    "fig3": Stage("fig3", "Fig. 3: frequency response, f increasing and decreasing", "fullcar_mj.sweep",
+                  ("fullcar_mj/sweep.py", "fullcar_mj/jobs/sweep_tables.py", "analysis/frequency_response.py",
+                   "analysis/periodicity.py"),
+                  ("sweep.png", "sweep.npz", "comparison.csv", "jumps.csv", "regions.csv")),
+    "fig4": Stage("fig4", "Fig. 4: bifurcation diagram in alpha, all seven coordinates", "fullcar_mj.bifurcate",
+                  ("fullcar_mj/bifurcate.py",) + _LYAP, ("bifurcation.png", "bifurcation.npz")),
+    "fig5": Stage("fig5", "Fig. 5: enlargement 34-136 deg and lambda1 against alpha", "fullcar_mj.lyapunov",
+                  ("fullcar_mj/lyapunov.py",) + _LYAP, ("lyapunov_alpha.png", "lyapunov_alpha.npz")),
+    "fig6": Stage("fig6", "Fig. 6: Poincare maps at alpha = 58 deg", "fullcar_mj.poincare",
+                  ("fullcar_mj/poincare.py", "analysis/sections.py"), ("poincare.png", "poincare.npz")),
+    "fig7": Stage("fig7", "Fig. 7: time response z_s(t) at alpha = 58 deg", "fullcar_mj.timeresponse",
+                  ("fullcar_mj/timeresponse.py",), ("timeresponse.png", "timeresponse.npz")),
+    "lyapunov": Stage("lyapunov", "Lyapunov exponents at alpha = 58 deg", "fullcar_mj.lyapunov",
+                      ("fullcar_mj/lyapunov.py",) + _LYAP, ("lyapunov.png", "lyapunov.json")),
+}
+#: cheap stages first, so that an interrupted long run has the most figures
+RUN_ORDER = ("fig7", "fig6", "lyapunov", "fig4", "fig5", "fig3")
+REPORT_ORDER = ("fig3", "fig4", "fig5", "fig6", "fig7", "lyapunov")
+
+#: the arguments of each stage's job, per fidelity (road and vehicle: the jobs' defaults, the paper's)
+FIDELITIES = {
+    "quick": {
+        "fig3": ["--preset", "default"],  # 2.5-6 Hz, df 0.01 Hz, 20 s per step: every feature of section 3
+        "fig4": ["--start", "0", "--stop", "358", "--num", "180", "--lyapunov"],  # 2 deg steps
+        "fig5": ["--param", "alpha", "--start", "34", "--stop", "136", "--num", "52", "--duration", "125"],
+        "fig6": ["--points", "10000"],
+        "fig7": [],
+        "lyapunov": ["--duration", "300", "--wolf", "--spectrum"],
+    },
+    "paper": {
+        "fig3": ["--preset", "paper"],  # 0.01-10 Hz, df 0.001 Hz, 50 s per step
+        "fig4": ["--lyapunov"],  # 0..359 deg in 1 deg steps
+        "fig5": ["--param", "alpha", "--start", "34", "--stop", "136", "--num", "103"],  # 200 + 1500 s
+        "fig6": ["--points", "10000"],
+        "fig7": [],
+        "lyapunov": ["--wolf", "--spectrum"],  # t = 200..1700 s
+    },
+    "smoke": {
+        "fig3": ["--fmin", "2.8", "--fmax", "5.5", "--df", "0.05", "--dwell", "4", "--dt", "2e-3"],
+        "fig4": ["--start", "0", "--stop", "350", "--num", "36", "--periods", "40", "--keep", "16",
+                 "--lyapunov", "--lyapunov-periods", "30"],
+        "fig5": ["--param", "alpha", "--start", "34", "--stop", "136", "--num", "7", "--transient", "5",
+                 "--duration", "10", "--segments", "2"],
+        "fig6": ["--points", "200", "--transient", "32"],
+        "fig7": ["--start", "10", "--stop", "15"],
+        "lyapunov": ["--transient", "5", "--duration", "40", "--segments", "4", "--wolf", "--spectrum"],
+    },
+}
+FIDELITY_NOTES = {
+    "quick": "coarser grids: the default sweep (2.5-6 Hz, df = 0.01 Hz, 20 s per step), alpha in 2 deg "
+             "steps, lambda1 over 125 s (Fig. 5) and 300 s (alpha = 58 deg)",
+    "paper": "the paper's protocol: sweeps over 0.01-10 Hz in 0.001 Hz steps of 50 s, alpha in 1 deg steps, "
+             "Lyapunov exponents over t = 200-1700 s",
+    "smoke": "a pipeline check: tiny grids and short runs, the numbers mean nothing",
+}
+
+
+def _sha(path: Path) -> str:
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
+def fingerprint(stage: Stage, argv: list[str], model: str) -> dict:
+    """What determines the stage's numbers (see the module docstring)."""
+    files = sorted({p for pattern in _CORE + stage.sources for p in ROOT.glob(pattern)})
+    return {
+        "stage": stage.name, "argv": argv, "model_sha256": _sha(model),
+        "sources": {p.relative_to(ROOT).as_posix(): _sha(p) for p in files},
+        "versions": {"mujoco": mujoco.__version__, "numpy": np.__version__, "scipy": scipy.__version__},
+    }
+
+
+def read_json(path: Path) -> dict | None:
+    try:
+        return json.loads(Path(path).read_text())
+    except (OSError, ValueError):
+        return None
+
+
+def npz_meta(path: Path) -> dict:
+    with np.load(path) as z:
+        return output.load_meta(z)
+
+
+def readable(path: Path) -> bool:
+    """Whether an output file is whole: an npz whose arrays all load, JSON that parses, a PNG with
+    its end chunk, a CSV with a header (a truncated or half-copied file is not)."""
+    try:
+        if path.suffix == ".npz":
+            with np.load(path) as z:
+                for k in z.files:
+                    z[k]
+            return True
+        if path.suffix == ".json":
+            return read_json(path) is not None
+        if path.suffix == ".png":
+            data = path.read_bytes()
+            return data.startswith(b"\x89PNG") and data.endswith(b"IEND\xaeB`\x82")
+        return bool(path.read_text().strip())
+    except (OSError, ValueError, zipfile.BadZipFile, EOFError):
+        return False
+
+
+def stage_argv(stage: str, fidelity: str, common: list[str]) -> list[str]:
+    return list(FIDELITIES[fidelity][stage]) + common
+
+
+def cached(stage: Stage, fp: dict, folder: Path) -> dict | None:
+    """The stage's stage.json record if it finished with inputs fp and its outputs are whole."""
+    old = read_json(folder / "stage.json")
+    if old and old.get("status") == "done" and old.get("fingerprint") == fp and \
+            all(readable(folder / o) for o in stage.outputs):
+        return {**old, "cached": True}
+    return None
+
+
+def run_stage(stage: Stage, argv: list[str], threads: list[str], fp: dict, folder: Path) -> dict:
+    """Run one stage unless its cache (fingerprint fp) is valid; returns its stage.json record."""
+    record_path = folder / "stage.json"
+    hit = cached(stage, fp, folder)
+    if hit is not None:
+        print(f"[{stage.name}] inputs unchanged: cached ({hit['wall_s']:.1f} s when it ran)", flush=True)
+        return hit
+    old = read_json(record_path)
+    extra = []
+    if stage.name == "fig3" and old and old.get("status") == "started" and old.get("fingerprint") == fp \
+            and (folder / CHECKPOINT_FILE).is_file():
+        extra = ["--resume"]  # continue the interrupted sweep bit for bit
+    elif folder.exists():
+        shutil.rmtree(folder)  # stale or broken outputs must not be mistaken for this run's
+    job_argv = argv + threads + ["--out", str(folder)] + extra
+    command = output.command_line(stage.job, job_argv)
+    print(f"[{stage.name}] {stage.title}: {command}", flush=True)
+    output.save_json(record_path, dict(status="started", fingerprint=fp, command=command))
+    t0 = time.perf_counter()
+    rc = stage.main(job_argv)
+    wall = time.perf_counter() - t0
+    if rc != 0:
+        raise RuntimeError(f"stage {stage.name} failed (exit {rc}): {command}")
+    missing = [o for o in stage.outputs if not readable(folder / o)]
+    if missing:
+        raise RuntimeError(f"stage {stage.name} did not write {', '.join(missing)}")
+    if extra:  # a resumed sweep: its own wall time adds up the interrupted parts
+        wall = float(npz_meta(folder / "sweep.npz").get("wall_s", wall))
+    record = dict(status="done", fingerprint=fp, command=command, wall_s=round(wall, 3),
+                  finished=output.timestamp())
+    output.save_json(record_path, record)
+    print(f"[{stage.name}] done in {wall:.1f} s", flush=True)
+    return {**record, "cached": False}

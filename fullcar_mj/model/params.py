@@ -1,0 +1,165 @@
+"""Parameters of the full-car model and of the road (SPEC sections 1-3).
+
+The defaults are Table 1 of the paper and are read from models/fullcar.xml, the single source of
+truth (model.mjcf says where each lives). Every field can be overridden; values are validated on
+construction, and an error names the field and its allowed range.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from pathlib import Path
+from typing import ClassVar
+
+import numpy as np
+
+from analysis.validate import describe_range, number
+
+from .errors import ParameterError
+from .mjcf import MODEL_PATH, defaults_from
+
+#: units of every field of Params and Road
+PARAM_UNITS = {
+    "m_s": "kg", "I_phi": "kg m^2", "I_th": "kg m^2", "m_uf": "kg", "m_ur": "kg",
+    "k_sf": "N/m", "k_sr": "N/m", "n_sf": "1", "n_sr": "1", "c_up": "N s/m", "c_down": "N s/m",
+    "k_tf": "N/m", "k_tr": "N/m", "n_tf": "1", "n_tr": "1", "c_t": "N s/m", "a": "m", "b": "m", "s": "m",
+    "g": "m/s^2", "A": "m", "f": "Hz", "alpha": "deg", "beta": "deg", "psi0": "rad",
+}
+
+# name -> (lower bound, lower bound open, upper bound); the allowed range of each field.
+_POSITIVE = (0.0, True, math.inf)
+_NONNEGATIVE = (0.0, False, math.inf)
+_EXPONENT = (1.0, False, 3.0)  # n < 1 makes the stiffness infinite at the free length
+PARAM_RANGES = {
+    "m_s": _POSITIVE, "I_phi": _POSITIVE, "I_th": _POSITIVE, "m_uf": _POSITIVE, "m_ur": _POSITIVE,
+    "k_sf": _POSITIVE, "k_sr": _POSITIVE, "n_sf": _EXPONENT, "n_sr": _EXPONENT,
+    "c_up": _NONNEGATIVE, "c_down": _NONNEGATIVE,
+    "k_tf": _POSITIVE, "k_tr": _POSITIVE, "n_tf": _EXPONENT, "n_tr": _EXPONENT, "c_t": _NONNEGATIVE,
+    "a": _POSITIVE, "b": _POSITIVE, "s": _POSITIVE, "g": _POSITIVE,
+}
+ROAD_RANGES = {
+    "A": (0.0, False, 1.0),
+    "f": (0.0, True, 100.0),
+    "alpha": (-math.inf, False, math.inf),
+    "beta": (-math.inf, False, math.inf),
+    "psi0": (-math.inf, False, math.inf),
+}
+
+
+def allowed(name: str) -> str:
+    """The allowed range of a Params or Road field, in words."""
+    lo, lo_open, hi = {**PARAM_RANGES, **ROAD_RANGES}[name]
+    return describe_range(lo, hi, lo_open=lo_open)
+
+
+class _Fields:
+    """Validation, overrides and the MJCF defaults shared by Params and Road: each field is checked
+    against RANGES on construction, and errors name the field and its allowed range."""
+
+    RANGES: ClassVar[dict]
+    KIND: ClassVar[str]  #: "parameter" or "road parameter", for error messages
+    DEFAULTS: ClassVar[int]  #: which of mjcf.defaults_from's two dicts holds the defaults
+
+    def __post_init__(self):
+        for f in dataclasses.fields(self):
+            lo, lo_open, hi = self.RANGES[f.name]
+            object.__setattr__(self, f.name, number(f.name, getattr(self, f.name), lo, hi, lo_open=lo_open))
+
+    @classmethod
+    def from_model(cls, path: str | Path):
+        """The values stored in another MJCF file of the same layout."""
+        return cls(**defaults_from(str(Path(path).resolve()))[cls.DEFAULTS])
+
+    def replace(self, **changes):
+        unknown = sorted(set(changes) - set(self.RANGES))
+        if unknown:
+            raise ParameterError(self.KIND, unknown[0], "one of " + ", ".join(self.RANGES))
+        return dataclasses.replace(self, **changes)
+
+    def asdict(self) -> dict:
+        return dataclasses.asdict(self)
+
+
+_D, _R = defaults_from(str(MODEL_PATH))
+
+
+@dataclasses.dataclass(frozen=True)
+class Params(_Fields):
+    """Vehicle parameters in SI units (names are SPEC's symbols). Defaults: Table 1, from the MJCF.
+
+    ``c_up``/``c_down`` are the rebound (dDelta >= 0) and compression damping, front and rear.
+    """
+
+    RANGES: ClassVar[dict] = PARAM_RANGES
+    KIND: ClassVar[str] = "parameter"
+    DEFAULTS: ClassVar[int] = 0
+
+    m_s: float = _D["m_s"]
+    I_phi: float = _D["I_phi"]
+    I_th: float = _D["I_th"]
+    m_uf: float = _D["m_uf"]
+    m_ur: float = _D["m_ur"]
+    k_sf: float = _D["k_sf"]
+    k_sr: float = _D["k_sr"]
+    n_sf: float = _D["n_sf"]
+    n_sr: float = _D["n_sr"]
+    c_up: float = _D["c_up"]
+    c_down: float = _D["c_down"]
+    k_tf: float = _D["k_tf"]
+    k_tr: float = _D["k_tr"]
+    n_tf: float = _D["n_tf"]
+    n_tr: float = _D["n_tr"]
+    c_t: float = _D["c_t"]
+    a: float = _D["a"]
+    b: float = _D["b"]
+    s: float = _D["s"]
+    g: float = _D["g"]
+
+    def __post_init__(self):
+        super().__post_init__()
+        if self.I_phi > 2 * self.I_th:
+            # diag(I_phi, I_th, I_th) must satisfy the triangle inequality for MuJoCo to accept it
+            raise ParameterError("I_phi", self.I_phi, f"<= 2 I_th = {2 * self.I_th:g}",
+                                 "the chassis inertia (I_phi, I_th, I_th) must be physical")
+
+
+@dataclasses.dataclass(frozen=True)
+class Road(_Fields):
+    """Phased sinusoidal road (SPEC section 2); angles in degrees, held fixed when f changes.
+
+    r_fr = A sin(psi), r_fl = A sin(psi + beta), r_rr = A sin(psi + alpha),
+    r_rl = A sin(psi + alpha + beta), with psi = 2 pi f t + psi0: psi0 [rad] is the road's phase at
+    t = 0 (a frequency sweep sets it to keep the road continuous across its steps).
+    """
+
+    RANGES: ClassVar[dict] = ROAD_RANGES
+    KIND: ClassVar[str] = "road parameter"
+    DEFAULTS: ClassVar[int] = 1
+
+    A: float = _R["A"]
+    f: float = _R["f"]
+    alpha: float = _R["alpha"]
+    beta: float = _R["beta"]
+    psi0: float = _R["psi0"]
+
+    @property
+    def period(self) -> float:
+        return 1.0 / self.f
+
+    def phases(self) -> np.ndarray:
+        """Phase of each corner (fl, fr, rl, rr) relative to the front-right wheel, in radians."""
+        al, be = np.deg2rad(self.alpha), np.deg2rad(self.beta)
+        return np.array([be, 0.0, al + be, al])
+
+    def heights(self, t) -> np.ndarray:
+        """Road heights (..., 4) under fl, fr, rl, rr at times t."""
+        psi = 2 * np.pi * self.f * np.asarray(t, float)[..., None] + self.psi0
+        return self.A * np.sin(psi + self.phases())
+
+
+
+def describe(params: Params, road: Road, **extra) -> dict:
+    """Every parameter of a run in one flat dict (road fields as road.<name>): what error messages
+    and divergence reports name."""
+    return {**extra, **params.asdict(), **{f"road.{k}": v for k, v in road.asdict().items()}}
