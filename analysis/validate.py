@@ -51,9 +51,9 @@ def integer(name: str, value, lo: int | None = None, hi: int | None = None) -> i
 
 def number(name: str, value, lo: float = -math.inf, hi: float = math.inf, *, lo_open: bool = False,
            hi_open: bool = False, unit: str = "") -> float:
-    """A finite float within the bounds (strings of numbers accepted, bool refused)."""
+    """A finite float within the bounds (text and bool refused: a number is required)."""
     allowed = describe_range(lo, hi, lo_open=lo_open, hi_open=hi_open) + (f" {unit}" if unit else "")
-    if isinstance(value, (bool, np.bool_)):
+    if isinstance(value, (bool, np.bool_, str, bytes)):
         raise ParameterError(name, value, allowed, "a number is required")
     try:
         x = float(value)

@@ -31,34 +31,41 @@ LYAPUNOV_PERIODS = 400
 def build_parser() -> cli.ArgumentParser:
     p = cli.ArgumentParser(prog=cli.prog("fullcar_mj.bifurcate"), description=__doc__.split("\n\n")[0])
     s = p.add_argument_group("scan")
-    cli.add_scan_arguments(s, default="alpha", example="10,20.5,30")
-    s.add_argument("--periods", default="300", help="forcing cycles per run (default 300)")
-    s.add_argument("--keep", default="100", help="stroboscopic points kept per run (default 100)")
-    cli.add_model_arguments(p)
-    rerun_log.add_arguments(p)
+    cli.add_scan_arguments(s, default="alpha", example="10,20.5,30",
+                           default_text=" (default alpha; alone it scans 0..359 deg in 1 deg steps, Fig. 4)")
+    cli.option(s, "--periods", cli.Int(1), default=300, help="forcing cycles per run (default 300)")
+    cli.option(s, "--keep", cli.Int(1), default=100, help="stroboscopic points kept per run (default 100)")
     s.add_argument("--lyapunov", action="store_true",
                    help=f"also lambda1 and a label per value (periodic/quasi-periodic/chaotic): lambda1 "
                         f"continues each run from its end state, {ALIGN_PERIODS} periods of alignment then "
                         "--lyapunov-periods accumulated")
-    s.add_argument("--lyapunov-periods", default=str(LYAPUNOV_PERIODS), help="accumulated periods of lambda1 "
-                   "per value (default 400 = 125 s at 3.2 Hz; docs/lyapunov.md)")
-    p.add_argument("--out", default=str(DEFAULT_OUT), help=f"output folder (default {DEFAULT_OUT})")
+    cli.option(s, "--lyapunov-periods", cli.Int(20), default=LYAPUNOV_PERIODS, help="accumulated periods of "
+               "lambda1 per value (default 400 = 125 s at 3.2 Hz; docs/lyapunov.md)")
+    cli.add_model_arguments(p)
+    rerun_log.add_arguments(p)
+    cli.option(p, "--out", cli.Text("a folder"), default=str(DEFAULT_OUT), help=f"output folder (default {DEFAULT_OUT})")
     return p
 
 
+OUTPUTS = ("bifurcation.npz", "bifurcation.png")
+
+
+@cli.job
 def main(argv: list[str] | None = None) -> int:
     args, params, road, steps_per_period, threads = cli.parse_job(build_parser(), argv)
-    periods = cli.parse_int("--periods", args.periods, 1)
-    keep = cli.parse_int("--keep", args.keep, 1)
+    periods, keep = args.periods, args.keep
     if keep > periods:
         raise ParameterError("--keep", keep, f"<= --periods = {periods}")
     values = cli.scan_values(args)
     runs = cli.scan_runs(args.param, values, params, road)
     spp = [round(r.period / timestep_for(p, r, steps_per_period)) for p, r in runs][0]
-    lyap_periods = cli.parse_int("--lyapunov-periods", args.lyapunov_periods, 20) if args.lyapunov else None
-    out = output.check_folder(args.out)
-
+    lyap_periods = args.lyapunov_periods if args.lyapunov else None
     n = len(values)
+    # held at once: q, qdot (n, keep, 7), t (n, keep), and the npz written from them
+    cli.check_budget("--num/--values/--keep", memory=3 * 8 * n * keep * 15, disk=8 * n * keep * 15,
+                     folder=args.out, force=args.force)
+    out = output.claim(args.out, OUTPUTS)
+
     q = np.full((n, keep, 7), np.nan)
     qdot = np.full((n, keep, 7), np.nan)
     t = np.full((n, keep), np.nan)
@@ -101,6 +108,9 @@ def main(argv: list[str] | None = None) -> int:
             done[lo:hi] = True
             if hi < n:
                 save(complete=False, wall=time.perf_counter() - t0)
+    except KeyboardInterrupt:
+        print(f"kept the {int(done.sum())} finished of {n} values in {out / 'bifurcation.npz'}")
+        raise
     finally:
         bar.close()
     if args.lyapunov:

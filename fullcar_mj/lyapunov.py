@@ -37,29 +37,21 @@ DEFAULT_OUT = Path("results/lyapunov")
 WOLF_EVERY, WOLF_DIM = 8, 6
 
 
-def _seconds(name: str, text, positive: bool) -> float:
-    allowed = "> 0 s" if positive else ">= 0 s"
-    try:
-        x = float(str(text))
-    except ValueError:
-        raise ParameterError(name, text, allowed) from None
-    if not np.isfinite(x) or x < 0 or (positive and x == 0):
-        raise ParameterError(name, text, allowed)
-    return x
-
-
 def build_parser() -> cli.ArgumentParser:
     p = cli.ArgumentParser(prog=cli.prog("fullcar_mj.lyapunov"), description=__doc__.split("\n\n")[0])
     g = p.add_argument_group("exponent")
-    g.add_argument("--transient", default="200", help="seconds run first, not accumulated (default 200, the paper's)")
-    g.add_argument("--duration", default="1500", help="seconds accumulated after the transient (default 1500)")
-    g.add_argument("--segments", default="10", help="segments for the standard error (default 10)")
-    g.add_argument("--d0", default="1e-8", help="separation of the two trajectories (default 1e-8)")
+    cli.option(g, "--transient", cli.Real(0.0, cli.MAX_SECONDS, unit="s"), default=200.0,
+               help="seconds run first, not accumulated (default 200, the paper's)")
+    cli.option(g, "--duration", cli.Real(0.0, cli.MAX_SECONDS, lo_open=True, unit="s"), default=1500.0,
+               help="seconds accumulated after the transient (default 1500)")
+    cli.option(g, "--segments", cli.Int(2, 10**4), default=10, help="segments for the standard error (default 10)")
+    cli.option(g, "--d0", cli.Real(2e-14, 1e-2, lo_open=True), default=1e-8,
+               help="separation of the two trajectories (default 1e-8)")
     g.add_argument("--spectrum", action="store_true", help="also the QR spectrum (MuJoCo FD tangent maps)")
     g.add_argument("--wolf", action="store_true", help="also Wolf et al. (1985) per coordinate, as the paper")
     cli.add_scan_arguments(p.add_argument_group("scan (Fig. 5)"), default=None, example="40,58,120")
     cli.add_model_arguments(p)
-    p.add_argument("--out", default=str(DEFAULT_OUT), help=f"output folder (default {DEFAULT_OUT})")
+    cli.option(p, "--out", cli.Text("a folder"), default=str(DEFAULT_OUT), help=f"output folder (default {DEFAULT_OUT})")
     return p
 
 
@@ -109,7 +101,11 @@ def scan(args, argv, params, road, transient, duration, steps_per_period, thread
         raise ParameterError("--duration", args.duration, f">= {2 * segments} forcing periods "
                              f"({2 * segments / f.min():.4g} s) for {segments} segments")
     keep = min(100, n)
-    out = output.check_folder(out)
+    # lambda1_many keeps one log per value and period, and the last `keep` states of each value
+    cli.check_budget("--duration/--values/--num", memory=3 * 8 * len(values) * (n + 14 * keep),
+                     folder=out, force=args.force)
+    stem = f"lyapunov_{args.param}"
+    out = output.claim(out, (f"{stem}.npz", f"{stem}.png"))
     t0 = time.perf_counter()
     bar = cli.progress(nt + n, f"lyapunov {args.param}", "period")
     try:
@@ -132,7 +128,6 @@ def scan(args, argv, params, road, transient, duration, steps_per_period, thread
                                   args.param: PARAM_UNITS.get(args.param, "SI")},
                            wall_s=round(time.perf_counter() - t0, 3),
                            failed={float(v): r for v, r in zip(values, res.reason) if r})
-    stem = f"lyapunov_{args.param}"
     output.save_npz(out / f"{stem}.npz", meta, values=values, lambda1=res.lambda1, lambda1_err=res.stderr,
                     lambda1_bits=res.lambda1_bits, lambda1_err_bits=res.stderr_bits, label=labels, period=period,
                     diverged=~res.ok, strobe=res.states, param=np.array(args.param))
@@ -147,17 +142,10 @@ def scan(args, argv, params, road, transient, duration, steps_per_period, thread
     return 0
 
 
+@cli.job
 def main(argv: list[str] | None = None) -> int:
     args, params, road, steps_per_period, threads = cli.parse_job(build_parser(), argv)
-    transient = _seconds("--transient", args.transient, positive=False)
-    duration = _seconds("--duration", args.duration, positive=True)
-    segments = cli.parse_int("--segments", args.segments, 2)
-    try:
-        d0 = float(args.d0)
-    except ValueError:
-        raise ParameterError("--d0", args.d0, "a number in (2e-14, 1e-2]") from None
-    if not (np.isfinite(d0) and 2e-14 < d0 <= 1e-2):
-        raise ParameterError("--d0", args.d0, "a number in (2e-14, 1e-2]")
+    transient, duration, segments, d0 = args.transient, args.duration, args.segments, args.d0
     if args.param is not None:
         if args.spectrum or args.wolf:
             raise ParameterError("--spectrum/--wolf", "with --param", "only at one parameter point (no --param)")
@@ -169,7 +157,10 @@ def main(argv: list[str] | None = None) -> int:
     if n < 2 * segments:
         raise ParameterError("--duration", args.duration, f">= {2 * segments} forcing periods "
                              f"({2 * segments / road.f:.4g} s at f = {road.f:g} Hz) for {segments} segments")
-    out = output.check_folder(args.out)
+    samples = (nt + n) * road.period / timestep_for(params, road, steps_per_period) / WOLF_EVERY if args.wolf else 0
+    cli.check_budget("--transient/--duration", memory=3 * 8 * (n * (1 + 14 * args.spectrum) + 15 * samples),
+                     folder=args.out, force=args.force)
+    out = output.claim(args.out, ("lyapunov.json", "lyapunov.png"))
     t0 = time.perf_counter()
     step = period_map(params, road, kinematics=args.kinematics, steps_per_period=steps_per_period,
                       threads=threads, model_path=args.model)

@@ -9,7 +9,7 @@ once per period (the strobe instants fall exactly on RK4 steps); no Python per s
 
 --section NAME[=LEVEL] takes a hyperplane section instead (q_NAME = LEVEL, or dq_NAME/dt = LEVEL
 with --section-of v, crossings in --direction) from the fully recorded trajectory, interpolated
-by analysis.poincare.poincaresos.
+by analysis.sections.poincaresos.
 """
 
 from __future__ import annotations
@@ -34,15 +34,17 @@ _CHUNK = 250  # forcing periods per rollout call (progress granularity; the resu
 def build_parser() -> cli.ArgumentParser:
     p = cli.ArgumentParser(prog=cli.prog("fullcar_mj.poincare"), description=__doc__.split("\n\n")[0])
     s = p.add_argument_group("section")
-    s.add_argument("--points", default=str(DEFAULT_POINTS), help=f"section points (default {DEFAULT_POINTS})")
-    s.add_argument("--transient", default=str(DEFAULT_TRANSIENT),
-                   help=f"forcing periods discarded first (default {DEFAULT_TRANSIENT} = 200 s at 3.2 Hz)")
-    s.add_argument("--section", default=None, metavar="NAME[=LEVEL]",
-                   help="hyperplane section q_NAME = LEVEL (default level 0) instead of the stroboscopic map")
-    s.add_argument("--section-of", default="x", choices=("x", "v"), help="section on the position (x) or rate (v)")
-    s.add_argument("--direction", default="1", help="+1 (increasing), -1 (decreasing) or 0 (both); default +1")
+    cli.option(s, "--points", cli.Int(1), default=DEFAULT_POINTS, help=f"section points (default {DEFAULT_POINTS})")
+    cli.option(s, "--transient", cli.Int(0), default=DEFAULT_TRANSIENT,
+               help=f"forcing periods discarded first (default {DEFAULT_TRANSIENT} = 200 s at 3.2 Hz)")
+    cli.option(s, "--section", cli.Text("NAME[=LEVEL]"), default=None, metavar="NAME[=LEVEL]",
+               help="hyperplane section q_NAME = LEVEL (default level 0) instead of the stroboscopic map")
+    cli.option(s, "--section-of", cli.Choice(("x", "v")), default="x",
+               help="section on the position (x, default) or rate (v)")
+    cli.option(s, "--direction", cli.Choice(("1", "+1", "-1", "0")), default="1",
+               help="+1 (increasing), -1 (decreasing) or 0 (both); default +1")
     cli.add_model_arguments(p)
-    p.add_argument("--out", default=str(DEFAULT_OUT), help=f"output folder (default {DEFAULT_OUT})")
+    cli.option(p, "--out", cli.Text("a folder"), default=str(DEFAULT_OUT), help=f"output folder (default {DEFAULT_OUT})")
     rerun_log.add_arguments(p)
     return p
 
@@ -60,8 +62,6 @@ def parse_section(args):
         raise ParameterError("--section", args.section, "NAME=LEVEL with LEVEL a number") from None
     if not np.isfinite(level):
         raise ParameterError("--section", args.section, "a finite LEVEL")
-    if args.direction not in ("1", "+1", "-1", "0"):
-        raise ParameterError("--direction", args.direction, "+1, -1 or 0")
     return COORDINATES.index(name), level, int(args.direction), args.section_of
 
 
@@ -128,12 +128,17 @@ def hyperplane_points(params, road, section, *, points, transient, kinematics, s
     return t, q, v, spp
 
 
+OUTPUTS = ("poincare.npz", "poincare.png")
+
+
+@cli.job
 def main(argv: list[str] | None = None) -> int:
     args, params, road, steps_per_period, _ = cli.parse_job(build_parser(), argv)
-    points = cli.parse_int("--points", args.points, 1)
-    transient = cli.parse_int("--transient", args.transient, 0)
+    points, transient = args.points, args.transient
     section = parse_section(args)
-    out = output.check_folder(args.out)
+    cli.check_budget("--points", memory=3 * 8 * 15 * points, disk=8 * 15 * points, folder=args.out, force=args.force)
+    rerun_log.check_target(args)
+    out = output.claim(args.out, OUTPUTS)
 
     t0 = time.perf_counter()
     total = transient + (points if section is None else max(10 * points, 1000))
@@ -151,10 +156,10 @@ def main(argv: list[str] | None = None) -> int:
     finally:
         bar.close()
     wall = time.perf_counter() - t0
-    meta = output.metadata(command=output.command_line("fullcar_mj.poincare", argv), job="poincare", section=desc, n_points=int(len(t)), points=points,
-                       transient_periods=transient, initial_state="zero", steps_per_period=spp,
-                       kinematics=args.kinematics, params=params.asdict(), road=road.asdict(),
-                       state_order=list(COORDINATES), units=UNITS, wall_s=round(wall, 3))
+    meta = output.metadata(command=output.command_line("fullcar_mj.poincare", argv), job="poincare", section=desc,
+                           n_points=int(len(t)), points=points, transient_periods=transient, initial_state="zero",
+                           steps_per_period=spp, kinematics=args.kinematics, params=params.asdict(),
+                           road=road.asdict(), state_order=list(COORDINATES), units=UNITS, wall_s=round(wall, 3))
     output.save_npz(out / "poincare.npz", meta, t=t, q=q, qdot=qdot)
     output.save_figure(figures.poincare(q, qdot, meta, f"Poincare map ({desc}), alpha = {road.alpha:g} deg, "
                                                        f"f = {road.f:g} Hz"), out / "poincare.png", meta)

@@ -20,16 +20,18 @@ from analysis.sections import arrays, stroboscopic
 
 from .engine import simulate
 from .jobs import cli, output, rerun_log
-from .model import COORDINATES, UNITS, ParameterError
+from .model import COORDINATES, UNITS, ParameterError, timestep_for
 
 DEFAULT_DURATION = 60.0
 
 
 def build_parser() -> cli.ArgumentParser:
     p = cli.ArgumentParser(prog=cli.prog("fullcar_mj.replay"), description=__doc__.split("\n\n")[0])
-    p.add_argument("file", nargs="?", default=None, help="an existing .rrd to open in the viewer")
-    p.add_argument("--duration", default=str(DEFAULT_DURATION), help=f"simulated time [s] (default {DEFAULT_DURATION:g})")
-    p.add_argument("--record-every", default="1", help="log every n-th RK4 step (default 1)")
+    cli.option(p, "file", cli.Text("a recording file"), nargs="?", default=None,
+               help="an existing .rrd to open in the viewer")
+    cli.option(p, "--duration", cli.Real(0.0, cli.MAX_SECONDS, lo_open=True, unit="s"), default=DEFAULT_DURATION,
+               help=f"simulated time [s] (default {DEFAULT_DURATION:g})")
+    cli.option(p, "--record-every", cli.Int(1), default=1, help="log every n-th RK4 step (default 1)")
     cli.add_model_arguments(p)
     rerun_log.add_arguments(p)
     return p
@@ -50,19 +52,21 @@ def open_file(path: str) -> int:
     return subprocess.call([rerun_executable(), str(path)])
 
 
+@cli.job
 def main(argv: list[str] | None = None) -> int:
     args, params, road, steps_per_period, _ = cli.parse_job(build_parser(), argv)
     if args.file is not None:
         if args.rrd:
             raise ParameterError("--rrd", args.rrd, "unset when opening an existing FILE")
         return open_file(args.file)
-    try:
-        duration = float(args.duration)
-    except ValueError:
-        raise ParameterError("--duration", args.duration, "a number of seconds > 0") from None
-    if not duration > 0 or duration == float("inf"):
-        raise ParameterError("--duration", args.duration, "a number of seconds > 0")
-    every = cli.parse_int("--record-every", args.record_every, 1)
+    duration, every = args.duration, args.record_every
+    steps = int(round(duration / timestep_for(params, road, steps_per_period)))
+    if every > steps:
+        raise ParameterError("--record-every", every, f"<= the run's {steps} RK4 steps ({duration:g} s)")
+    # logged: the exact state (19 float64 columns) and the scene (~30 float32 numbers) per sample
+    cli.check_budget("--duration/--record-every", memory=3 * 8 * 40 * steps / every,
+                     disk=8 * 40 * steps / every, folder=Path(args.rrd).parent if args.rrd else ".", force=args.force)
+    rerun_log.check_target(args)
     spawn = args.spawn or not args.rrd  # default: the viewer
     t0 = time.perf_counter()
     traj = simulate(params, road, duration=duration, kinematics=args.kinematics,

@@ -26,7 +26,7 @@ from pathlib import Path
 from .jobs import cli, output
 from .jobs.report import write_report
 from .jobs.stages import FIDELITIES, REPORT_ORDER, RUN_ORDER, STAGES, cached, fingerprint, run_stage, stage_argv
-from .model import MODEL_PATH, ParameterError
+from .model import KINEMATICS, MODEL_PATH, PARAM_RANGES, ParameterError
 
 DEFAULT_OUT = Path("report")
 
@@ -37,21 +37,28 @@ def build_parser() -> cli.ArgumentParser:
                    "1.5 h on 2 cores) or smoke (a pipeline check, meaningless numbers); default quick")
     p.add_argument("--only", default=None, help="comma-separated stages to run: " + ",".join(REPORT_ORDER)
                    + " (the report includes every stage cached in --out)")
-    p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
-                   help="override a vehicle parameter in every stage (repeatable)")
+    cli.option(p, "--set", cli.Assignment(tuple(PARAM_RANGES)), action="append", default=[], metavar="NAME=VALUE",
+               help="override a vehicle parameter in every stage (repeatable)")
     p.add_argument("--kinematics", default="paper", help="paper or rigid, for every stage (default paper)")
-    p.add_argument("--model", default=str(MODEL_PATH), help="MJCF file (default models/fullcar.xml)")
+    cli.option(p, "--model", cli.Text("an MJCF file"), default=str(MODEL_PATH),
+               help="MJCF file (default models/fullcar.xml)")
     p.add_argument("--threads", default="0", help="threads for batches (0: all cores)")
-    p.add_argument("--out", default=str(DEFAULT_OUT), help=f"report folder (default {DEFAULT_OUT}/)")
+    cli.option(p, "--out", cli.Text("a folder"), default=str(DEFAULT_OUT), help=f"report folder (default {DEFAULT_OUT}/)")
     return p
 
 
 def _model_namespace(args) -> argparse.Namespace:
     """The model options of args in the shape cli.model_from_args expects."""
+    if args.kinematics not in KINEMATICS:
+        raise ParameterError("--kinematics", args.kinematics, "one of " + ", ".join(KINEMATICS))
     return argparse.Namespace(set=args.set, kinematics=args.kinematics, model=args.model,
                               A=None, f=None, alpha=None, beta=None)
 
 
+OUTPUTS = ("REPORT.md", "claims.json") + tuple(f"{name}.png" for name in REPORT_ORDER)
+
+
+@cli.job
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     if args.fidelity not in FIDELITIES:
@@ -60,15 +67,17 @@ def main(argv: list[str] | None = None) -> int:
     bad = [x for x in only if x not in STAGES]
     if bad or not only:
         raise ParameterError("--only", args.only, "a comma-separated list of " + ", ".join(REPORT_ORDER))
-    cli.parse_int("--threads", args.threads, 0)
+    threads = cli.Int(0, cli.MAX_THREADS)
+    if not threads.accepts(args.threads):
+        raise ParameterError("--threads", args.threads, threads.allowed)
     # validate the model options once, here, with their own names (every stage would reject them later)
     cli.model_from_args(_model_namespace(args))
-    common = [x for s in args.set for x in ("--set", s)]
+    common = [x for name, value in args.set for x in ("--set", f"{name}={value!r}")]
     if args.kinematics != "paper":
         common += ["--kinematics", args.kinematics]
     if Path(args.model).resolve() != MODEL_PATH.resolve():
         common += ["--model", args.model]
-    out = output.check_folder(args.out)
+    out = output.claim(args.out, OUTPUTS)
     command = output.command_line("fullcar_mj.reproduce", argv)
     t0 = time.perf_counter()
     # fingerprints of the code as it was imported: an edit during a long run cannot pass for its input

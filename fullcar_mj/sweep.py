@@ -17,8 +17,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .engine.stepped_sine import (CHECKPOINT_FILE, DIRECTIONS, MIN_STROBE, PERIOD_RTOL, REGION_MIN_STEPS,
-                                  Checkpoint, StopSweep, SweepSettings, run_sweep)
+from .engine.stepped_sine import (CHECKPOINT_FILE, DIRECTIONS, MIN_STROBE, PERIOD_RTOL, RECORD_BLOCK,
+                                  REGION_MIN_STEPS, Checkpoint, StopSweep, SweepSettings, run_sweep)
 from .jobs import cli, figures, output, paper, sweep_tables
 from .model import COORDINATES, UNITS, ParameterError
 
@@ -36,43 +36,37 @@ PRESETS = {
 def build_parser() -> cli.ArgumentParser:
     p = cli.ArgumentParser(prog=cli.prog("fullcar_mj.sweep"), description=__doc__.split("\n\n")[0])
     s = p.add_argument_group("sweep (defaults: --preset default)")
-    s.add_argument("--preset", default="default", help="default (2.5-6 Hz, df 0.01 Hz, 20 s per step, dt 1 ms) "
-                   "or paper (0.01-10 Hz, df 0.001 Hz, 50 s, dt 1 ms, A 0.06 m, alpha 58, beta 9); "
-                   "the options below override it")
-    for name, unit in (("fmin", "Hz"), ("fmax", "Hz, inclusive"), ("df", "Hz"), ("dwell", "s per step"),
-                       ("dt", "s, the RK4 step is adjusted to a whole number per period")):
-        s.add_argument(f"--{name}", default=None, help=f"[{unit}]")
-    s.add_argument("--settle", default="1", help="unrecorded dwells at each sweep's first frequency, from rest "
-                   "(default 1)")
-    s.add_argument("--checkpoint-every", default=None, help="dwells between checkpoints (default: blocks of "
-                   f"about {CHECKPOINT_STEPS:.0e} simulation steps, a minute or two; Ctrl-C always keeps every "
-                   "finished dwell)")
+    cli.option(s, "--preset", cli.Choice(tuple(PRESETS)), default="default",
+               help="default (2.5-6 Hz, df 0.01 Hz, 20 s per step, dt 1 ms) or paper (0.01-10 Hz, df 0.001 Hz, "
+                    "50 s, dt 1 ms, A 0.06 m, alpha 58, beta 9); the options below override it")
+    for name, hi, unit in (("fmin", 100.0, "Hz"), ("fmax", 100.0, "Hz, inclusive"), ("df", 100.0, "Hz"),
+                           ("dwell", cli.MAX_SECONDS, "s per step"),
+                           ("dt", 1.0, "s; each frequency step's RK4 step is adjusted to a whole number per "
+                                       "period, so --dt sets the step and there is no --steps-per-period")):
+        cli.option(s, f"--{name}", cli.Real(0.0, hi, lo_open=True), default=None, help=f"[{unit}]")
+    cli.option(s, "--settle", cli.Int(0, 10**4), default=1,
+               help="unrecorded dwells at each sweep's first frequency, from rest (default 1)")
+    cli.option(s, "--checkpoint-every", cli.Int(1), default=None, help="dwells between checkpoints (default: "
+               f"blocks of about {CHECKPOINT_STEPS:.0e} simulation steps, a minute or two; Ctrl-C always keeps "
+               "every finished dwell)")
     s.add_argument("--resume", action="store_true", help="continue the interrupted sweep in --out")
     # --stop-after N: a debugging aid (stop after N dwells with a checkpoint; the tests of --resume)
-    s.add_argument("--stop-after", default=None, help=argparse.SUPPRESS)
-    cli.add_model_arguments(p)
-    p.add_argument("--out", default=str(DEFAULT_OUT), help=f"output folder (default {DEFAULT_OUT})")
+    cli.option(s, "--stop-after", cli.Int(0), default=None, help=argparse.SUPPRESS)
+    cli.add_model_arguments(p, skip_road=("f",), steps_per_period=False)
+    cli.option(p, "--out", cli.Text("a folder"), default=str(DEFAULT_OUT), help=f"output folder (default {DEFAULT_OUT})")
     return p
 
 
 def settings_from_args(args) -> SweepSettings:
-    if args.preset not in PRESETS:
-        raise ParameterError("--preset", args.preset, "one of " + ", ".join(PRESETS))
-    if args.f is not None:
-        raise ParameterError("--f", args.f, "unset: the sweep sets f (use --fmin/--fmax/--df)")
-    if args.steps_per_period is not None:
-        raise ParameterError("--steps-per-period", args.steps_per_period,
-                             "unset: the sweep's step follows --dt (a whole number of steps per period)")
     preset = PRESETS[args.preset]
     for k in ("A", "alpha", "beta"):
         if getattr(args, k) is None and k in preset:
-            setattr(args, k, str(preset[k]))
+            setattr(args, k, preset[k])
     params, road = cli.model_from_args(args)
     vals = {k: preset[k] if getattr(args, k) is None else getattr(args, k) for k in ("fmin", "fmax", "df", "dwell", "dt")}
-    settle = cli.parse_int("--settle", args.settle, 0)
     try:
         return SweepSettings(**vals, params=params, road=road, kinematics=args.kinematics, model=args.model,
-                             settle=settle)
+                             settle=args.settle)
     except ParameterError as e:  # name the options: fmin -> --fmin, fmin/fmax -> --fmin/--fmax
         raise ParameterError("/".join(f"--{x}" for x in e.name.split("/")), e.value, e.allowed, e.detail) from None
 
@@ -110,16 +104,23 @@ def write_outputs(res, out: Path, meta: dict) -> dict:
     return paths
 
 
+OUTPUTS = ("sweep.npz", "sweep.png", "jumps.csv", "regions.csv", "comparison.csv", CHECKPOINT_FILE)
+
+
+@cli.job
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     settings = settings_from_args(args)
-    _, threads = cli.numerics_from_args(args)
-    every = (max(1, CHECKPOINT_STEPS // (2 * settings.nstep)) if args.checkpoint_every is None
-             else cli.parse_int("--checkpoint-every", args.checkpoint_every, 1))
-    stop_after = None if args.stop_after is None else cli.parse_int("--stop-after", args.stop_after, 0)
+    threads = args.threads
+    every = max(1, CHECKPOINT_STEPS // (2 * settings.nstep)) if args.checkpoint_every is None else args.checkpoint_every
+    stop_after = args.stop_after
     ckpt_path = Path(args.out) / CHECKPOINT_FILE
     resume, resume_meta = load_checkpoint(ckpt_path, settings) if args.resume else (None, {})
-    out = output.check_folder(args.out)
+    n = settings.frequencies.size
+    # per-dwell results (2 directions x n steps x 5 arrays of 7) and a recorded block of each dwell
+    cli.check_budget("--fmin/--fmax/--df", memory=3 * 8 * (2 * n * 40 + 2 * 7 * min(settings.half, RECORD_BLOCK)),
+                     disk=2 * 8 * 2 * n * 40, folder=args.out, force=args.force)
+    out = output.claim(args.out, OUTPUTS, resume=args.resume)
     command = output.command_line("fullcar_mj.sweep", argv)
     wall0 = time.perf_counter()
     wall_before = float(resume_meta.get("wall_s", 0.0))
@@ -143,7 +144,6 @@ def main(argv: list[str] | None = None) -> int:
     def checkpoint(ck: Checkpoint):
         output.save_npz(ckpt_path, {**meta_of(ck.result, ck.result.complete), **ck.fields()}, **ck.arrays())
 
-    n = settings.frequencies.size
     bar = cli.progress((n + settings.settle) * 2 * settings.nstep, "sweep up+down", "step")
     if resume is not None:
         bar.update((resume.result.done + settings.settle * resume.settled) * 2 * settings.nstep)

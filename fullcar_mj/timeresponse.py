@@ -21,7 +21,7 @@ from analysis.sections import arrays, stroboscopic
 
 from .engine import simulate
 from .jobs import cli, figures, output, rerun_log
-from .model import COORDINATES, UNITS, ParameterError
+from .model import COORDINATES, UNITS, ParameterError, timestep_for
 
 DEFAULT_OUT = Path("results/timeresponse")
 DEFAULT_START, DEFAULT_STOP = 200.0, 300.0
@@ -30,13 +30,15 @@ DEFAULT_START, DEFAULT_STOP = 200.0, 300.0
 def build_parser() -> cli.ArgumentParser:
     p = cli.ArgumentParser(prog=cli.prog("fullcar_mj.timeresponse"), description=__doc__.split("\n\n")[0])
     w = p.add_argument_group("window")
-    w.add_argument("--start", default=str(DEFAULT_START), help=f"window start [s] (default {DEFAULT_START:g})")
-    w.add_argument("--stop", default=str(DEFAULT_STOP), help=f"window end [s] (default {DEFAULT_STOP:g})")
-    w.add_argument("--coords", default="z_s", help="comma-separated coordinates to plot (default z_s), "
-                   "from " + ",".join(COORDINATES))
+    cli.option(w, "--start", cli.Real(0.0, cli.MAX_SECONDS, unit="s"), default=DEFAULT_START,
+               help=f"window start [s] (default {DEFAULT_START:g})")
+    cli.option(w, "--stop", cli.Real(0.0, cli.MAX_SECONDS, lo_open=True, unit="s"), default=DEFAULT_STOP,
+               help=f"window end [s] (default {DEFAULT_STOP:g})")
+    cli.option(w, "--coords", cli.Text("coordinate names"), default="z_s",
+               help="comma-separated coordinates to plot (default z_s), from " + ",".join(COORDINATES))
     w.add_argument("--road", action="store_true", help="add a panel with the four road inputs r_k(t)")
     cli.add_model_arguments(p)
-    p.add_argument("--out", default=str(DEFAULT_OUT), help=f"output folder (default {DEFAULT_OUT})")
+    cli.option(p, "--out", cli.Text("a folder"), default=str(DEFAULT_OUT), help=f"output folder (default {DEFAULT_OUT})")
     rerun_log.add_arguments(p)
     return p
 
@@ -50,13 +52,9 @@ def parse_coords(text: str) -> list[str]:
 
 
 def parse_window(args) -> tuple[float, float]:
-    try:
-        start, stop = float(args.start), float(args.stop)
-    except ValueError:
-        raise ParameterError("--start/--stop", (args.start, args.stop), "numbers [s]") from None
-    if not (np.isfinite(start) and np.isfinite(stop) and 0 <= start < stop):
+    if not args.start < args.stop:
         raise ParameterError("--start/--stop", (args.start, args.stop), "0 <= start < stop [s]")
-    return start, stop
+    return args.start, args.stop
 
 
 def window(params, road, start, stop, *, kinematics, steps_per_period):
@@ -64,17 +62,28 @@ def window(params, road, start, stop, *, kinematics, steps_per_period):
     q0 = qdot0 = None
     t0 = 0.0
     if start > 0:
-        pre = simulate(params, road, duration=start, kinematics=kinematics, steps_per_period=steps_per_period)
+        n_pre = max(1, int(round(start / timestep_for(params, road, steps_per_period))))
+        pre = simulate(params, road, duration=start, kinematics=kinematics, steps_per_period=steps_per_period,
+                       record_every=n_pre)  # the start state only: nothing of the transient is kept
         q0, qdot0, t0 = pre.q[-1], pre.qdot[-1], pre.t[-1]
     return simulate(params, road, duration=stop - t0, q0=q0, qdot0=qdot0, t0=t0, kinematics=kinematics,
                     steps_per_period=steps_per_period)
 
 
+OUTPUTS = ("timeresponse.npz", "timeresponse.png")
+
+
+@cli.job
 def main(argv: list[str] | None = None) -> int:
     args, params, road, steps_per_period, _ = cli.parse_job(build_parser(), argv)
     start, stop = parse_window(args)
     coords = parse_coords(args.coords)
-    out = output.check_folder(args.out)
+    samples = (stop - start) / timestep_for(params, road, steps_per_period) + 1
+    # every RK4 step of the window: t, q, qdot, road (19 numbers), held about three times over
+    cli.check_budget("--start/--stop", memory=3 * 8 * 19 * samples, disk=8 * 19 * samples, folder=args.out,
+                     force=args.force)
+    rerun_log.check_target(args)
+    out = output.claim(args.out, OUTPUTS)
     t0 = time.perf_counter()
     traj = window(params, road, start, stop, kinematics=args.kinematics, steps_per_period=steps_per_period)
     wall = time.perf_counter() - t0

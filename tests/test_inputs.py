@@ -11,10 +11,11 @@ from fullcar_mj.model import build_model, max_frequency
 
 
 @pytest.mark.parametrize("field, value, allowed", [
-    ("m_s", -1.0, "> 0"), ("m_s", 0.0, "> 0"), ("I_phi", 0.0, "> 0"), ("m_uf", -59.0, "> 0"),
-    ("k_sf", 0.0, "> 0"), ("k_tr", -1.0, "> 0"), ("n_sf", 0.5, "[1, 3]"), ("n_tf", 3.5, "[1, 3]"),
-    ("c_up", -1.0, ">= 0"), ("a", 0.0, "> 0"), ("g", -9.81, "> 0"),
-    ("m_s", math.nan, "> 0"), ("k_sr", math.inf, "> 0"), ("s", "wide", "> 0"), ("b", None, "> 0"),
+    ("m_s", -1.0, "(0, 1e+06]"), ("m_s", 0.0, "(0, 1e+06]"), ("I_phi", 0.0, "(0, 1e+07]"), ("m_uf", -59.0, "(0, "),
+    ("k_sf", 0.0, "(0, 1e+10]"), ("k_tr", -1.0, "(0, "), ("n_sf", 0.5, "[1, 3]"), ("n_tf", 3.5, "[1, 3]"),
+    ("c_up", -1.0, "[0, 1e+08]"), ("a", 0.0, "(0, 100]"), ("g", -9.81, "(0, "),
+    ("m_s", math.nan, "(0, "), ("k_sr", math.inf, "(0, "), ("s", "wide", "(0, "), ("b", None, "(0, "),
+    ("m_s", 1e300, "(0, 1e+06]"), ("k_sf", "40000", "a number is required"),
 ])
 def test_bad_vehicle_parameters_name_the_field_and_range(field, value, allowed):
     with pytest.raises(ParameterError) as e:
@@ -29,7 +30,7 @@ def test_inertia_must_be_physical_for_mujoco():
 
 @pytest.mark.parametrize("field, value, allowed", [
     ("f", 0.0, "(0, 100]"), ("f", -3.2, "(0, 100]"), ("A", -0.1, "[0, 1]"), ("alpha", math.nan, "finite"),
-    ("beta", "x", "finite"),
+    ("beta", "x", "finite"), ("alpha", 1e300, "[-360, 360]"), ("psi0", 1e300, "finite"),
 ])
 def test_bad_road_parameters_name_the_field_and_range(field, value, allowed):
     with pytest.raises(ParameterError) as e:
@@ -44,8 +45,12 @@ def test_unknown_parameter_names_are_refused():
         fc.Road().replace(gamma=1.0)
 
 
-def test_numeric_strings_are_accepted_and_converted():
-    assert fc.Params(m_s="1600").m_s == 1600.0
+def test_numbers_are_required_not_text():
+    # the command lines convert their text; the Python API takes numbers (numpy scalars too)
+    assert fc.Params(m_s=np.float32(1600)).m_s == 1600.0 and fc.Params(m_s=1600).m_s == 1600.0
+    for bad in ("1600", b"1600", True):
+        with pytest.raises(ParameterError, match="m_s.*a number is required"):
+            fc.Params(m_s=bad)
 
 
 def test_too_few_steps_per_period_are_refused_with_the_minimum():

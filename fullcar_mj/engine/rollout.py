@@ -74,6 +74,8 @@ def simulate(params: Params | None = None, road: Road | None = None, *, duration
     else:
         nstep = int(round(number("duration", duration, 0.0, lo_open=True, unit="s") / dt))
     record_every = integer("record_every", record_every, 1)
+    if record_every > max(nstep, 1):
+        raise ParameterError("record_every", record_every, f"<= the run's {nstep} RK4 steps")
     t0 = number("t0", t0, unit="s")
     nstep = max(nstep - nstep % record_every, record_every)
 
@@ -84,21 +86,27 @@ def simulate(params: Params | None = None, road: Road | None = None, *, duration
     b.bind("time")[:] = t0
 
     t_out, qpos_out, qvel_out = [np.array([t0])], [qpos0.copy()], [qvel0.copy()]
+    # Each batch call records at most _BLOCK_STEPS steps (bounded memory); when samples are
+    # further apart than that, the steps between two samples are stepped without recording.
+    skip = record_every - 1 if record_every > _BLOCK_STEPS else 0
+    per_call = record_every if skip else record_every * (_BLOCK_STEPS // record_every)
     done = 0
     with callback.installed():
         while done < nstep:
-            block = min(_BLOCK_STEPS - _BLOCK_STEPS % record_every, nstep - done)
+            block = min(per_call, nstep - done)
             before = warning_counts(b)
-            rec = b.rollout(block, record=(_TIME, "qpos", "qvel"))
+            if skip:
+                b.step(nstep=skip)
+            rec = b.rollout(block - skip, record=(_TIME, "qpos", "qvel"))
             t, qp, qv = rec[_TIME][0, :, 0], rec["qpos"][0], rec["qvel"][0]
             finite = np.all(np.isfinite(qp), axis=1) & np.all(np.isfinite(qv), axis=1)
             if diverged(b, before, t_end=t0 + (done + block) * dt, timestep=dt)[0] or not finite.all():
-                k = int(np.argmin(finite)) if not finite.all() else block - 1
+                k = int(np.argmin(finite)) if not finite.all() else len(t) - 1
                 raise DivergenceError(
-                    f"simulation diverged near t = {t[k]:.6g} s (MuJoCo bad-state warning, non-finite "
+                    f"simulation diverged before t = {t[k]:.6g} s (MuJoCo bad-state warning, non-finite "
                     f"state or a stopped clock) with {describe(params, road)}",
                     time=float(t[k]), values=describe(params, road))
-            sel = slice(record_every - 1, None, record_every)
+            sel = slice(record_every - 1 - skip, None, record_every)
             t_out.append(t[sel]); qpos_out.append(qp[sel]); qvel_out.append(qv[sel])
             done += block
     t = np.concatenate(t_out)

@@ -41,6 +41,10 @@ PERIOD_RTOL = 1e-2
 MAX_PERIOD = 8
 #: regions of fewer steps are dropped (an isolated unsettled dwell right after a jump is no region)
 REGION_MIN_STEPS = 2
+#: a dwell's second half is recorded in blocks of at most this many steps (bounded memory)
+RECORD_BLOCK = 50_000
+#: MuJoCo counts the steps of one batch call in a C int
+MAX_DWELL_STEPS = 2**31 - 1
 CHECKPOINT_FORMAT = 1
 #: the file name of a sweep's checkpoint in its output folder
 CHECKPOINT_FILE = "checkpoint.npz"
@@ -90,6 +94,9 @@ class SweepSettings:
                                  f"RK4 accuracy needs omega_max dt <= {MAX_OMEGA_DT}")
         if self.nstep < 2:
             raise ParameterError("dwell", vals["dwell"], f">= 2 dt = {2 * vals['dt']:g} s")
+        if self.nstep > MAX_DWELL_STEPS:
+            raise ParameterError("dt", vals["dt"], f">= dwell / {MAX_DWELL_STEPS} = {vals['dwell'] / MAX_DWELL_STEPS:.3g} s",
+                                 f"a dwell of {self.nstep:.3g} steps does not fit MuJoCo's step counter")
         nper = self.steps_per_period(np.array([vals["fmax"]]))[0]
         if nper < MIN_STEPS_PER_PERIOD:
             raise ParameterError("dt", vals["dt"], f"<= 1/({MIN_STEPS_PER_PERIOD} fmax) = "
@@ -222,19 +229,33 @@ class SweepResult:
                             period=self.period[d, ok, j], min_steps=min_steps)
 
 
-def dwell_features(q: np.ndarray, strobe_idx: np.ndarray) -> tuple:
-    """amp, min, max (7,) of the second-half states q (M, 7), and spread, period (7,) of the
-    strobe points q[strobe_idx] (NaN / -1 if there are fewer than MIN_STROBE)."""
-    amp = np.abs(q).max(axis=0)
-    xmin, xmax = q.min(axis=0), q.max(axis=0)
-    spread = np.full(7, np.nan)
-    period = np.full(7, -1, np.int64)
-    if strobe_idx.size >= MIN_STROBE:
-        pts = q[strobe_idx]
-        for j in range(7):
-            spread[j] = strobe_spread(pts[:, j])
-            period[j] = recurrence_period(pts[:, j], PERIOD_RTOL * amp[j], max_period=MAX_PERIOD)[0]
-    return amp, xmin, xmax, spread, period
+class DwellFeatures:
+    """The features of one dwell's second half, accumulated over blocks of recorded states: amp,
+    min, max (7,) of all states, and spread, period (7,) of the strobe points (NaN / -1 if there
+    are fewer than MIN_STROBE)."""
+
+    def __init__(self):
+        self.amp = np.zeros(7)
+        self.xmin = np.full(7, np.inf)
+        self.xmax = np.full(7, -np.inf)
+        self.strobe = []
+
+    def add(self, q: np.ndarray, strobe_idx: np.ndarray) -> None:
+        """States q (M, 7) of a block; strobe_idx: the rows of q at strobe instants."""
+        self.amp = np.maximum(self.amp, np.abs(q).max(axis=0))
+        self.xmin = np.minimum(self.xmin, q.min(axis=0))
+        self.xmax = np.maximum(self.xmax, q.max(axis=0))
+        self.strobe.append(q[strobe_idx])
+
+    def result(self) -> tuple:
+        spread = np.full(7, np.nan)
+        period = np.full(7, -1, np.int64)
+        pts = np.concatenate(self.strobe) if self.strobe else np.empty((0, 7))
+        if len(pts) >= MIN_STROBE:
+            for j in range(7):
+                spread[j] = strobe_spread(pts[:, j])
+                period[j] = recurrence_period(pts[:, j], PERIOD_RTOL * self.amp[j], max_period=MAX_PERIOD)[0]
+        return self.amp, self.xmin, self.xmax, spread, period
 
 
 @dataclasses.dataclass
@@ -335,8 +356,8 @@ def run_sweep(settings: SweepSettings, *, threads: int = 2, resume: Checkpoint |
         b.state[:] = ck.state
     res, psi = ck.result, ck.psi.copy()
     ck.psi = psi
-    n, N, half = res.n, s.nstep, s.half
-    first = N - half
+    n, N = res.n, s.nstep
+    first = N - s.half
     time_ = b.bind("time")
     last_saved = res.done
 
@@ -359,11 +380,22 @@ def run_sweep(settings: SweepSettings, *, threads: int = 2, resume: Checkpoint |
         b.step(nstep=first)
         if progress is not None:
             progress(2 * first)
-        rec = b.rollout(half, record=("qpos",))["qpos"]
-        if progress is not None:
-            progress(2 * half)
-        bad = diverged(b, before, t_end=N * dtk, timestep=dtk)
-        bad |= ~np.all(np.isfinite(rec), axis=(1, 2))
+        # record the second half in blocks; rec[i] is the state after step `step0 + 1 + i`, and the
+        # strobe instants are the multiples of each direction's steps per period
+        feats = [DwellFeatures(), DwellFeatures()]
+        nper = s.steps_per_period(fk)
+        finite = True
+        for step0 in range(first, N, RECORD_BLOCK):
+            m = min(RECORD_BLOCK, N - step0)
+            rec = b.rollout(m, record=("qpos",))["qpos"]
+            finite &= bool(np.all(np.isfinite(rec)))
+            if progress is not None:
+                progress(2 * m)
+            if k is not None and finite:
+                for d in range(2):
+                    idx = np.arange(step0 + 1, step0 + m + 1)
+                    feats[d].add(public_from_qpos(rec[d]), np.flatnonzero(idx % nper[d] == 0))
+        bad = diverged(b, before, t_end=N * dtk, timestep=dtk) | (not finite)
         if bad.any():
             d = int(np.argmax(bad))
             values = describe(s.params, s.road, direction=DIRECTIONS[d], f=float(fk[d]))
@@ -373,12 +405,7 @@ def run_sweep(settings: SweepSettings, *, threads: int = 2, resume: Checkpoint |
         t_end = time_.copy()
         for d in range(2):
             if k is not None:
-                q = public_from_qpos(rec[d])
-                # rec[i] is the state after step first + 1 + i; strobe instants are multiples of nper
-                p = int(s.steps_per_period(fk[d]))
-                j = np.arange((first // p + 1) * p, N + 1, p)
-                (res.amp[d, k], res.xmin[d, k], res.xmax[d, k], res.spread[d, k],
-                 res.period[d, k]) = dwell_features(q, j - first - 1)
+                res.amp[d, k], res.xmin[d, k], res.xmax[d, k], res.spread[d, k], res.period[d, k] = feats[d].result()
                 res.psi0[d, k] = psi[d]
                 res.t_end[d, k] = t_end[d]
             # the phase the road reached, as the callback computes it: omega t + psi0

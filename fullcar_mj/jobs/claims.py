@@ -67,8 +67,8 @@ def _direction(d: str) -> str:
 
 
 def sweep_claims(folder: Path) -> list[Claim]:
-    """Section 3: every jump and region of PAPER_FEATURES, from the sweep's comparison.csv (found by
-    fullcar_mj.sweep.comparison_rows on the computed response), with the nearest found feature for
+    """Section 3: every jump and region of paper.FEATURES, from the sweep's comparison.csv (found by
+    jobs.sweep_tables.comparison_rows on the computed response), with the nearest found feature for
     the ones not found."""
     meta = npz_meta(folder / "sweep.npz")
     s = meta["settings"]

@@ -1,25 +1,218 @@
-"""What every command-line job shares: model/road options, scanned values, one-line errors, progress."""
+"""What every command-line job shares: options with declared domains, model/road options, scans,
+one-line errors, budgets, progress.
+
+Every option that takes a value is declared with `option(group, flag, domain, ...)`: the domain
+(Int, Real, Choice, Text, Numbers, Assignments) says what it accepts, and ArgumentParser.parse_args
+converts the given text with it, so a job receives ints and floats and a bad value is one
+ParameterError naming the option and its allowed range (one line on stderr, exit 2, nothing
+computed or written).
+"""
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
+import functools
+import math
 import os
+import re
+import shutil
 import sys
+import time
 from typing import Callable
 
 import numpy as np
 from tqdm import tqdm
 
 from ..model import (DEFAULT_STEPS_PER_PERIOD, KINEMATICS, MODEL_PATH, PARAM_RANGES, ROAD_RANGES,
-                     DivergenceError, ParameterError, Params, Road, base_model)
+                     DivergenceError, JobFailed, ParameterError, Params, Road, base_model)
+from . import output
+
+#: upper bounds of counts and durations (beyond them a run would not end in a human lifetime or
+#: would overflow MuJoCo's int step counts); what fits is further checked against memory and disk
+MAX_COUNT = 10**8
+MAX_SECONDS = 1e7
+MAX_STEPS_PER_PERIOD = 10**6
+MAX_THREADS = 4096
+#: outputs larger than this are written only with --force (a typo in a window or a count should not
+#: fill the disk)
+MAX_OUTPUT_BYTES = 2e9
+
+
+# ------------------------------------------------------------------------------------------------
+# domains of option values
+
+
+class Domain:
+    """What an option accepts: parse(text) -> value, or ValueError; `allowed` says it in words."""
+
+    allowed = "a value"
+
+    def parse(self, text: str):
+        return text
+
+    def accepts(self, text: str) -> bool:
+        try:
+            self.parse(text)
+            return True
+        except ValueError:
+            return False
+
+
+@dataclasses.dataclass(frozen=True)
+class Int(Domain):
+    lo: int
+    hi: int = MAX_COUNT
+
+    @property
+    def allowed(self):
+        return f"an integer in [{self.lo}, {self.hi:g}]"
+
+    def parse(self, text):
+        try:
+            x = int(str(text).strip())
+        except ValueError:
+            raise ValueError("not an integer") from None
+        if not self.lo <= x <= self.hi:
+            raise ValueError("out of range")
+        return x
+
+
+@dataclasses.dataclass(frozen=True)
+class Real(Domain):
+    lo: float = -math.inf
+    hi: float = math.inf
+    lo_open: bool = False
+    hi_open: bool = False
+    unit: str = ""
+
+    @property
+    def allowed(self):
+        from analysis.validate import describe_range
+        return describe_range(self.lo, self.hi, lo_open=self.lo_open, hi_open=self.hi_open) + \
+            (f" {self.unit}" if self.unit else "")
+
+    def parse(self, text):
+        try:
+            x = float(str(text).strip())
+        except ValueError:
+            raise ValueError("not a number") from None
+        if not math.isfinite(x) or x < self.lo or x > self.hi or (self.lo_open and x == self.lo) or \
+                (self.hi_open and x == self.hi):
+            raise ValueError("out of range")
+        return x
+
+
+@dataclasses.dataclass(frozen=True)
+class Choice(Domain):
+    options: tuple
+
+    @property
+    def allowed(self):
+        return "one of " + ", ".join(self.options)
+
+    def parse(self, text):
+        if text not in self.options:
+            raise ValueError("not a choice")
+        return text
+
+
+@dataclasses.dataclass(frozen=True)
+class Text(Domain):
+    """Any non-empty text (a path, a name list checked by the job)."""
+
+    what: str = "a non-empty text"
+
+    @property
+    def allowed(self):
+        return self.what
+
+    def parse(self, text):
+        if not str(text).strip():
+            raise ValueError("empty")
+        return text
+
+
+@dataclasses.dataclass(frozen=True)
+class Numbers(Domain):
+    """A non-empty comma-separated list of finite numbers."""
+
+    allowed = "a non-empty comma-separated list of finite numbers"
+
+    def parse(self, text):
+        items = [x.strip() for x in str(text).split(",") if x.strip()]
+        if not items:
+            raise ValueError("empty")
+        values = np.array([Real().parse(x) for x in items])
+        return values
+
+
+@dataclasses.dataclass(frozen=True)
+class Assignment(Domain):
+    """NAME=VALUE with NAME one of `names` and VALUE a number; parsed to (NAME, float)."""
+
+    names: tuple
+
+    @property
+    def allowed(self):
+        return "NAME=VALUE with NAME one of " + ", ".join(self.names) + " and VALUE a finite number"
+
+    def parse(self, text):
+        name, sep, value = str(text).partition("=")
+        if not sep or name.strip() not in self.names:
+            raise ValueError("not NAME=VALUE")
+        return name.strip(), Real().parse(value)
+
+
+_NEGATIVE = re.compile(r"^-\.?\d")
 
 
 class ArgumentParser(argparse.ArgumentParser):
-    """argparse with its errors as one line on stderr (exit status 2)."""
+    """argparse with one-line errors (exit status 2), negative numbers as option values without
+    '=' (--values -10,10), and every option's value converted by its declared domain."""
 
     def error(self, message):
         sys.stderr.write(f"{self.prog}: error: {message}\n")
         sys.exit(2)
+
+    def parse_args(self, args=None, namespace=None):
+        argv = list(sys.argv[1:] if args is None else args)
+        takes_value = {s for a in self._actions if a.option_strings and a.nargs != 0 for s in a.option_strings}
+        joined, i = [], 0
+        while i < len(argv):
+            tok = argv[i]
+            if tok in takes_value and i + 1 < len(argv) and _NEGATIVE.match(argv[i + 1]):
+                joined.append(f"{tok}={argv[i + 1]}")
+                i += 2
+            else:
+                joined.append(tok)
+                i += 1
+        ns = super().parse_args(joined, namespace)
+        for action in self._actions:
+            domain = getattr(action, "domain", None)
+            if domain is None:
+                continue
+            value = getattr(ns, action.dest)
+            name = action.option_strings[0] if action.option_strings else action.dest.upper()
+            if isinstance(value, list):  # append actions
+                setattr(ns, action.dest, [self._convert(name, domain, v) for v in value])
+            elif isinstance(value, str):
+                setattr(ns, action.dest, self._convert(name, domain, value))
+        return ns
+
+    @staticmethod
+    def _convert(name: str, domain: Domain, text: str):
+        try:
+            return domain.parse(text)
+        except ValueError:
+            raise ParameterError(name, text, domain.allowed) from None
+
+
+def option(group, flag: str, domain: Domain, **kwargs) -> argparse.Action:
+    """Add an option whose value is checked and converted by `domain` (see the module docstring)."""
+    action = group.add_argument(flag, **kwargs)
+    action.domain = domain
+    return action
 
 
 def prog(module: str) -> str:
@@ -27,64 +220,68 @@ def prog(module: str) -> str:
     return f"python -m {module}"
 
 
-def add_model_arguments(p: argparse.ArgumentParser) -> None:
-    g = p.add_argument_group("road and vehicle (defaults: the paper's, from models/fullcar.xml)")
+# ------------------------------------------------------------------------------------------------
+# road, vehicle and numerics
+
+
+def add_road_arguments(g, *, skip: tuple = ()) -> None:
     road = Road()
-    g.add_argument("--A", type=str, default=None, help=f"road amplitude [m] (default {road.A:g})")
-    g.add_argument("--f", type=str, default=None, help=f"road frequency [Hz] (default {road.f:g})")
-    g.add_argument("--alpha", type=str, default=None, help=f"front-rear phase [deg] (default {road.alpha:g})")
-    g.add_argument("--beta", type=str, default=None, help=f"left-right phase [deg] (default {road.beta:g})")
-    g.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
-                   help="override a vehicle parameter (repeatable): " + ", ".join(PARAM_RANGES))
-    g.add_argument("--kinematics", default="paper", help="paper (SPEC small-angle formula) or rigid (MuJoCo sites)")
-    g.add_argument("--model", default=str(MODEL_PATH),
-                   help="MJCF file with the fullcar layout; its values are the defaults (default models/fullcar.xml)")
+    units = {"A": "m", "f": "Hz", "alpha": "deg", "beta": "deg"}
+    words = {"A": "road amplitude", "f": "road frequency", "alpha": "front-rear phase", "beta": "left-right phase"}
+    for k in ("A", "f", "alpha", "beta"):
+        if k not in skip:
+            lo, lo_open, hi = ROAD_RANGES[k]
+            option(g, f"--{k}", Real(lo, hi, lo_open=lo_open), default=None,
+                   help=f"{words[k]} [{units[k]}] (default {getattr(road, k):g})")
+
+
+def add_model_arguments(p: argparse.ArgumentParser, *, road: bool = True, skip_road: tuple = (),
+                        steps_per_period: bool = True) -> None:
+    g = p.add_argument_group("road and vehicle (defaults: the paper's, from models/fullcar.xml)")
+    if road:
+        add_road_arguments(g, skip=skip_road)
+    option(g, "--set", Assignment(tuple(PARAM_RANGES)), action="append", default=[], metavar="NAME=VALUE",
+           help="override a vehicle parameter (repeatable): " + ", ".join(PARAM_RANGES))
+    option(g, "--kinematics", Choice(tuple(KINEMATICS)), default="paper",
+           help="paper (SPEC small-angle corner formula, default) or rigid (MuJoCo's site positions)")
+    option(g, "--model", Text("an MJCF file"), default=str(MODEL_PATH),
+           help="MJCF file with the fullcar layout; its values are the defaults (default models/fullcar.xml)")
     n = p.add_argument_group("numerics")
-    n.add_argument("--steps-per-period", type=str, default=None,
-                   help=f"RK4 steps per forcing period (default {DEFAULT_STEPS_PER_PERIOD})")
-    n.add_argument("--threads", type=str, default="0", help="threads for batches (0: all cores)")
+    if steps_per_period:
+        option(n, "--steps-per-period", Int(1, MAX_STEPS_PER_PERIOD), default=None,
+               help=f"RK4 steps per forcing period (default {DEFAULT_STEPS_PER_PERIOD})")
+    option(n, "--threads", Int(0, MAX_THREADS), default=0, help="threads for batches (0: all cores)")
+    n.add_argument("--force", action="store_true", help="run even when the estimated memory or disk use is "
+                   "above what is available (see the error that names the estimate)")
 
 
-def parse_int(name: str, text, lo: int) -> int:
-    try:
-        x = int(str(text))
-    except ValueError:
-        raise ParameterError(name, text, f"an integer >= {lo}") from None
-    if x < lo:
-        raise ParameterError(name, text, f"an integer >= {lo}")
-    return x
-
-
-def model_from_args(args) -> tuple[Params, Road]:
-    """Params and Road from --set and --A/--f/--alpha/--beta (validated; errors name the option)."""
+def model_from_args(args, *, scanned: str | None = None) -> tuple[Params, Road]:
+    """Params and Road from --set and --A/--f/--alpha/--beta (validated; errors name the option).
+    `scanned` is a parameter the job scans: giving it a fixed value too is refused."""
     changes = {}
-    for item in args.set:
-        name, sep, value = item.partition("=")
-        name = name.strip()
-        if not sep:
-            raise ParameterError("--set", item, "NAME=VALUE with NAME one of " + ", ".join(PARAM_RANGES))
-        if name not in PARAM_RANGES:
-            raise ParameterError("--set", name, "a parameter name: one of " + ", ".join(PARAM_RANGES))
-        changes[name] = value.strip()
+    for name, value in args.set:
+        if name in changes:
+            raise ParameterError("--set", f"{name}={value:g}", "each parameter once", f"{name} is set twice")
+        changes[name] = value
+    fixed = [k for k in ("A", "f", "alpha", "beta") if getattr(args, k, None) is not None]
+    if scanned is not None and (scanned in changes or scanned in fixed):
+        given = f"--set {scanned}=..." if scanned in changes else f"--{scanned}"
+        raise ParameterError(given, "with --param " + scanned, "unset: the scan sets " + scanned)
     base_model(args.model)  # a missing, broken or foreign model file fails here, naming --model
     params = Params.from_model(args.model).replace(**changes)
-    road = Road.from_model(args.model).replace(
-        **{k: getattr(args, k) for k in ("A", "f", "alpha", "beta") if getattr(args, k) is not None})
-    if args.kinematics not in KINEMATICS:
-        raise ParameterError("--kinematics", args.kinematics, "one of " + ", ".join(KINEMATICS))
+    road = Road.from_model(args.model).replace(**{k: getattr(args, k) for k in fixed})
     return params, road
 
 
-def parse_job(parser: argparse.ArgumentParser, argv) -> tuple:
+def parse_job(parser: argparse.ArgumentParser, argv, *, scanned: str | None = None) -> tuple:
     """(args, params, road, steps_per_period, threads) of a job's command line."""
     args = parser.parse_args(argv)
-    params, road = model_from_args(args)
-    return (args, params, road, *numerics_from_args(args))
+    params, road = model_from_args(args, scanned=getattr(args, "param", None) if scanned is None else scanned)
+    return args, params, road, getattr(args, "steps_per_period", None), args.threads
 
 
-def numerics_from_args(args) -> tuple[int | None, int]:
-    spp = None if args.steps_per_period is None else parse_int("--steps-per-period", args.steps_per_period, 1)
-    return spp, parse_int("--threads", args.threads, 0)
+# ------------------------------------------------------------------------------------------------
+# scans
 
 
 def scannable() -> tuple[str, ...]:
@@ -92,35 +289,30 @@ def scannable() -> tuple[str, ...]:
     return tuple(k for k in ROAD_RANGES if k != "psi0") + tuple(PARAM_RANGES)
 
 
-def add_scan_arguments(g, *, default: str | None, example: str) -> None:
-    g.add_argument("--param", default=default, help="scanned parameter: " + ", ".join(scannable()))
-    g.add_argument("--start", default=None)
-    g.add_argument("--stop", default=None, help="inclusive")
-    g.add_argument("--num", default=None)
-    g.add_argument("--values", default=None, help=f"explicit values, e.g. {example}")
+def add_scan_arguments(g, *, default: str | None, example: str, default_text: str = "") -> None:
+    option(g, "--param", Choice(scannable()), default=default,
+           help="scanned parameter: " + ", ".join(scannable()) + default_text)
+    option(g, "--start", Real(), default=None, help="first value")
+    option(g, "--stop", Real(), default=None, help="last value (inclusive)")
+    option(g, "--num", Int(1, 10**6), default=None, help="number of values from --start to --stop")
+    option(g, "--values", Numbers(), default=None, help=f"explicit values, e.g. {example} (instead of "
+           "--start/--stop/--num)")
 
 
 def scan_values(args) -> np.ndarray:
     """The values of a scan: --values, or --start/--stop/--num (stop inclusive); alpha alone
     defaults to 0..359 deg in 1 deg steps (Fig. 4)."""
     if args.values is not None:
-        items = [x.strip() for x in args.values.split(",") if x.strip()]
-        if not items:
-            raise ParameterError("--values", args.values, "a non-empty comma-separated list of numbers")
-        try:
-            return np.array([float(x) for x in items])
-        except ValueError:
-            raise ParameterError("--values", args.values, "a comma-separated list of numbers") from None
+        if args.start is not None or args.stop is not None or args.num is not None:
+            raise ParameterError("--values", ",".join(f"{v:g}" for v in args.values),
+                                 "alone (not with --start/--stop/--num)")
+        return args.values
     if args.param == "alpha" and args.start is None and args.stop is None and args.num is None:
         return np.arange(360.0)
     if args.start is None or args.stop is None or args.num is None:
         raise ParameterError("--start/--stop/--num", (args.start, args.stop, args.num),
                              f"all three (or --values) when scanning {args.param}")
-    try:
-        start, stop = float(args.start), float(args.stop)
-    except ValueError:
-        raise ParameterError("--start/--stop", (args.start, args.stop), "numbers") from None
-    return np.linspace(start, stop, parse_int("--num", args.num, 1))
+    return np.linspace(args.start, args.stop, args.num)
 
 
 def scan_runs(param: str, values: np.ndarray, params: Params, road: Road) -> list[tuple[Params, Road]]:
@@ -139,9 +331,69 @@ def scan_runs(param: str, values: np.ndarray, params: Params, road: Road) -> lis
     return runs
 
 
+# ------------------------------------------------------------------------------------------------
+# budgets, progress, running a job
+
+
+def available_memory() -> int:
+    """Bytes of memory available to a new allocation (MemAvailable on Linux)."""
+    try:
+        with open("/proc/meminfo") as f:
+            for line in f:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except OSError:
+        pass
+    return os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_AVPHYS_PAGES")
+
+
+def _gb(x: float) -> str:
+    return f"{x / 1e9:.3g} GB"
+
+
+def check_budget(options: str, *, memory: float = 0.0, disk: float = 0.0, folder=".", force: bool = False) -> None:
+    """Refuse a run whose estimated memory (bytes held at once) or disk use (bytes written) is more
+    than this machine has, naming the options that ask for it and the estimate; --force runs it."""
+    if force:
+        return
+    mem_free = 0.8 * available_memory()
+    if memory > mem_free:
+        raise ParameterError(options, "these values", f"a run that fits in memory ({_gb(mem_free)} available)",
+                             f"it needs about {_gb(memory)}; ask for less or pass --force")
+    if disk > MAX_OUTPUT_BYTES:
+        raise ParameterError(options, "these values", f"outputs of at most {_gb(MAX_OUTPUT_BYTES)} without --force",
+                             f"they would take about {_gb(disk)}; ask for less or pass --force")
+    where = output.nearest_existing(folder)
+    disk_free = shutil.disk_usage(where).free
+    if disk > disk_free:
+        raise ParameterError(options, "these values", f"outputs that fit on the disk ({_gb(disk_free)} free "
+                             f"at {where})", f"they need about {_gb(disk)}; ask for less or pass --force")
+
+
 def progress(total: int, desc: str, unit: str) -> tqdm:
-    return tqdm(total=total, desc=desc, unit=unit, unit_scale=True, dynamic_ncols=True,
-                disable=os.environ.get("FULLCAR_NO_PROGRESS") == "1", file=sys.stderr)
+    """A progress bar on stderr: redrawn in place on a terminal; when stderr is a file or a pipe,
+    a line every 30 s or so (no bar at all with FULLCAR_NO_PROGRESS=1)."""
+    tty = sys.stderr.isatty()
+    return tqdm(total=total, desc=desc, unit=unit, unit_scale=True, dynamic_ncols=tty,
+                mininterval=0.1 if tty else 30.0, maxinterval=0.1 if tty else 60.0,
+                ascii=None if tty else True, disable=os.environ.get("FULLCAR_NO_PROGRESS") == "1",
+                file=sys.stderr)
+
+
+def job(main: Callable[[list[str] | None], int]) -> Callable[[list[str] | None], int]:
+    """Decorate a job's main: the output folders it claims (output.claim) are released when it
+    returns or raises, and a folder it created for nothing is removed again."""
+    @functools.wraps(main)
+    def wrapped(argv=None):
+        mark = output.claims_held()
+        ok = False
+        try:
+            rc = main(argv)
+            ok = rc == 0
+            return rc
+        finally:
+            output.release_claims(mark, ok)
+    return wrapped
 
 
 def run(main: Callable[[list[str] | None], int], argv: list[str] | None = None) -> int:
@@ -150,14 +402,17 @@ def run(main: Callable[[list[str] | None], int], argv: list[str] | None = None) 
     module = sys.modules[main.__module__]
     spec = getattr(module, "__spec__", None)  # python -m runs a job as __main__; its spec keeps the name
     name = prog(spec.name if spec is not None else main.__module__)
+    t0 = time.perf_counter()
     try:
         return main(argv)
-    except (ParameterError, DivergenceError) as e:
+    except (ParameterError, DivergenceError, JobFailed) as e:
         sys.stderr.write(f"{name}: error: {e}\n")
         return 2
     except OSError as e:  # a write that failed after the checks (full disk, removed folder)
         sys.stderr.write(f"{name}: error: cannot write {e.filename or 'an output'}: {e.strerror or e}\n")
         return 2
     except KeyboardInterrupt:
-        sys.stderr.write(f"{name}: interrupted\n")
+        sys.stderr.write(f"{name}: interrupted after {time.perf_counter() - t0:.0f} s\n")
         return 130
+    except SystemExit as e:  # argparse's own one-line errors (exit 2) and --help (exit 0)
+        return e.code if isinstance(e.code, int) else 2

@@ -5,6 +5,7 @@ from __future__ import annotations
 import contextlib
 import csv
 import datetime
+import fcntl
 import io
 import json
 import os
@@ -89,17 +90,25 @@ def check_target(path) -> Path:
     return path
 
 
+def nearest_existing(path) -> Path:
+    """The deepest existing folder on the way to path (path itself if it exists)."""
+    existing = Path(path).absolute()
+    while not existing.exists():
+        existing = existing.parent
+    return existing
+
+
 def check_folder(folder) -> Path:
     """Make sure outputs can be written into `folder` before any compute is spent, without
     creating anything: it is a folder or a new name, every existing part of its path is a folder,
     the deepest existing one is writable, and each name fits the file system. Errors name the
     folder, in one line."""
     folder = Path(folder)
+    if not str(folder).strip():
+        raise ParameterError("--out", str(folder), "a folder name", "empty")
     if folder.exists() and not folder.is_dir():
         raise ParameterError("--out", str(folder), "a folder (or a new name)", "it is an existing file")
-    existing = folder.absolute()
-    while not existing.exists():
-        existing = existing.parent
+    existing = nearest_existing(folder)
     if not existing.is_dir():
         raise ParameterError("--out", str(folder), "a path through folders", f"{existing} is a file")
     if not os.access(existing, os.W_OK | os.X_OK):
@@ -109,6 +118,53 @@ def check_folder(folder) -> Path:
     if long:
         raise ParameterError("--out", str(folder), f"names of at most {limit} bytes", f"{long[0][:40]}... is longer")
     return folder
+
+
+# Output folders held by this process: (folder, lock file descriptor, whether we created it).
+_CLAIMS: list[tuple[Path, int, bool]] = []
+LOCK = ".fullcar-mj.lock"
+
+
+def claim(folder, outputs: tuple = (), *, resume: bool = False) -> Path:
+    """Take `folder` for this run before computing: checked (check_folder), created, and locked,
+    so a second run into the same folder is refused instead of mixing its files with ours; the
+    `outputs` an earlier run left there are removed (unless resuming it), so an interrupted run
+    never leaves another run's figure beside its own partial data. Released by cli.job."""
+    folder = check_folder(folder)
+    created = not folder.exists()
+    folder.mkdir(parents=True, exist_ok=True)
+    fd = os.open(folder / LOCK, os.O_CREAT | os.O_RDWR, 0o644)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError:
+        holder = os.read(fd, 64).decode(errors="replace").strip() or "another process"
+        os.close(fd)
+        raise ParameterError("--out", str(folder), "a folder no other run is writing into",
+                             f"it is locked by {holder}") from None
+    os.ftruncate(fd, 0)
+    os.write(fd, f"pid {os.getpid()}".encode())
+    _CLAIMS.append((folder, fd, created))
+    if not resume:
+        for name in outputs:
+            for old in [folder / name, *folder.glob(f".{name}.*.tmp")]:
+                old.unlink(missing_ok=True)
+    return folder
+
+
+def claims_held() -> int:
+    return len(_CLAIMS)
+
+
+def release_claims(mark: int = 0, ok: bool = True) -> None:
+    """Unlock the folders claimed after `mark`; one created by a run that failed is removed again
+    if nothing but the lock is in it."""
+    while len(_CLAIMS) > mark:
+        folder, fd, created = _CLAIMS.pop()
+        if not ok and created and [p.name for p in folder.iterdir()] == [LOCK]:
+            (folder / LOCK).unlink(missing_ok=True)
+            folder.rmdir()
+        fcntl.flock(fd, fcntl.LOCK_UN)
+        os.close(fd)
 
 
 @contextlib.contextmanager

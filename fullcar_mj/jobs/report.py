@@ -130,7 +130,7 @@ def write_report(out: Path, fidelity: str, records: dict, command: str, total_wa
         _md_table(CLAIM_HEADER, [c.row() for c in claims]),
         "",
         "Section 3 (Fig. 3) rows come from `cache/fig3/comparison.csv` (fullcar_mj.sweep: jumps by "
-        "analysis.response.find_jumps, regions by the period of the stroboscopic points); the alpha bands from "
+        "analysis.frequency_response.find_jumps, regions by the period of the stroboscopic points); the alpha bands from "
         "the label of every alpha of Fig. 4 (analysis.classify with lambda1): non-periodic (chaotic or "
         f"quasi-periodic) values at most {BAND_GAP_DEG:g} deg apart form one band, as a short periodic window "
         "does not split the paper's bands (Fig. 5 shows such windows inside 38-136 deg).",

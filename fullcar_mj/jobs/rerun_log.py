@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import contextlib
 import json
+from pathlib import Path
 
 import numpy as np
 import rerun as rr
@@ -36,7 +37,9 @@ import rerun.blueprint as rrb
 
 from analysis.recording import BIFURCATION, MARKER, META, POINCARE, PROPERTY, STATE, WORLD
 
-from ..model import COORDINATES, CORNERS, UNITS, base_model
+from ..model import COORDINATES, CORNERS, UNITS, ParameterError, base_model
+from . import output
+from .cli import Text, option
 from .output import replacing, to_json
 
 APPLICATION_ID = "fullcar_mj"
@@ -48,14 +51,26 @@ _COLORS = {"fl": (230, 80, 60), "fr": (60, 120, 230), "rl": (240, 170, 40), "rr"
 
 
 def add_arguments(parser) -> None:
-    """Add ``--rrd FILE`` and ``--spawn`` to an argparse parser (group 'rerun recording')."""
+    """Add ``--rrd FILE`` and ``--spawn`` to a job's parser (group 'rerun recording')."""
     g = parser.add_argument_group("rerun recording")
-    g.add_argument("--rrd", default=None, metavar="FILE", help="also write a rerun recording (.rrd) to FILE")
+    option(g, "--rrd", Text("a file name"), default=None, metavar="FILE",
+           help="also write a rerun recording (.rrd) to FILE")
     g.add_argument("--spawn", action="store_true", help="also open the rerun viewer and stream to it")
 
 
 def wanted(args) -> bool:
     return bool(getattr(args, "rrd", None)) or bool(getattr(args, "spawn", False))
+
+
+def check_target(args) -> None:
+    """Refuse an --rrd FILE that cannot be written (a folder, a device, a link, an unwritable or
+    missing place) before anything is computed."""
+    if getattr(args, "rrd", None):
+        try:
+            output.check_folder(Path(args.rrd).parent)
+            output.check_target(args.rrd)
+        except ParameterError as e:
+            raise ParameterError("--rrd", args.rrd, e.allowed, e.detail) from None
 
 
 # ----------------------------------------------------------------------------- opening a stream

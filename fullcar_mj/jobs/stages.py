@@ -24,6 +24,7 @@ import numpy as np
 import scipy
 
 from ..engine.stepped_sine import CHECKPOINT_FILE
+from ..model import JobFailed
 from . import output, paper
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -46,7 +47,8 @@ class Stage:
         return importlib.import_module(self.job).main(argv)
 
 
-#: every stage depends on the model, the engine and the reference layers and the shared job code
+#: every stage depends on the model and the engine layers and the shared job code (the reference ODE
+#: computes none of their numbers)
 _CORE = ("models/fullcar.xml", "fullcar_mj/model/*.py", "fullcar_mj/engine/*.py", "fullcar_mj/engine/csrc/*.c",
          "fullcar_mj/jobs/cli.py", "analysis/validate.py")
 _LYAP = ("fullcar_mj/jobs/exponents.py", "analysis/exponents.py", "analysis/classify.py",
@@ -54,8 +56,8 @@ _LYAP = ("fullcar_mj/jobs/exponents.py", "analysis/exponents.py", "analysis/clas
 
 STAGES = {
     "fig3": Stage("fig3", "Fig. 3: frequency response, f increasing and decreasing", "fullcar_mj.sweep",
-                  ("fullcar_mj/sweep.py", "fullcar_mj/jobs/sweep_tables.py", "analysis/frequency_response.py",
-                   "analysis/periodicity.py"),
+                  ("fullcar_mj/sweep.py", "fullcar_mj/jobs/sweep_tables.py", "fullcar_mj/jobs/paper.py",
+                   "analysis/frequency_response.py", "analysis/periodicity.py"),
                   ("sweep.png", "sweep.npz", "comparison.csv", "jumps.csv", "regions.csv")),
     "fig4": Stage("fig4", "Fig. 4: bifurcation diagram in alpha, all seven coordinates", "fullcar_mj.bifurcate",
                   ("fullcar_mj/bifurcate.py",) + _LYAP, ("bifurcation.png", "bifurcation.npz")),
@@ -66,7 +68,7 @@ STAGES = {
     "fig7": Stage("fig7", "Fig. 7: time response z_s(t) at alpha = 58 deg", "fullcar_mj.timeresponse",
                   ("fullcar_mj/timeresponse.py",), ("timeresponse.png", "timeresponse.npz")),
     "lyapunov": Stage("lyapunov", "Lyapunov exponents at alpha = 58 deg", "fullcar_mj.lyapunov",
-                      ("fullcar_mj/lyapunov.py",) + _LYAP, ("lyapunov.png", "lyapunov.json")),
+                      ("fullcar_mj/lyapunov.py", "fullcar_mj/jobs/paper.py") + _LYAP, ("lyapunov.png", "lyapunov.json")),
 }
 #: cheap stages first, so that an interrupted long run has the most figures
 RUN_ORDER = ("fig7", "fig6", "lyapunov", "fig4", "fig5", "fig3")
@@ -190,10 +192,10 @@ def run_stage(stage: Stage, argv: list[str], threads: list[str], fp: dict, folde
     rc = stage.main(job_argv)
     wall = time.perf_counter() - t0
     if rc != 0:
-        raise RuntimeError(f"stage {stage.name} failed (exit {rc}): {command}")
+        raise JobFailed(f"stage {stage.name} failed (exit {rc}): {command}")
     missing = [o for o in stage.outputs if not readable(folder / o)]
     if missing:
-        raise RuntimeError(f"stage {stage.name} did not write {', '.join(missing)}")
+        raise JobFailed(f"stage {stage.name} did not write {', '.join(missing)}")
     if extra:  # a resumed sweep: its own wall time adds up the interrupted parts
         wall = float(npz_meta(folder / "sweep.npz").get("wall_s", wall))
     record = dict(status="done", fingerprint=fp, command=command, wall_s=round(wall, 3),

@@ -2,7 +2,7 @@
 
 from analysis.validate import ParameterError
 
-__all__ = ["ParameterError", "DivergenceError"]
+__all__ = ["ParameterError", "DivergenceError", "JobFailed"]
 
 
 class DivergenceError(RuntimeError):
@@ -12,3 +12,7 @@ class DivergenceError(RuntimeError):
     def __init__(self, message: str, *, time: float | None = None, values: dict | None = None):
         self.time, self.values = time, values or {}
         super().__init__(message)
+
+
+class JobFailed(RuntimeError):
+    """A job that another job ran (a reproduction stage) failed; it printed its own error first."""

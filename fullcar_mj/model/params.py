@@ -27,23 +27,28 @@ PARAM_UNITS = {
     "g": "m/s^2", "A": "m", "f": "Hz", "alpha": "deg", "beta": "deg", "psi0": "rad",
 }
 
-# name -> (lower bound, lower bound open, upper bound); the allowed range of each field.
-_POSITIVE = (0.0, True, math.inf)
-_NONNEGATIVE = (0.0, False, math.inf)
+# name -> (lower bound, lower bound open, upper bound); the allowed range of each field. The upper
+# bounds are far beyond any vehicle; they keep the numbers (and the RK4 step they ask for) finite.
+_MASS = (0.0, True, 1e6)  # kg
+_INERTIA = (0.0, True, 1e7)  # kg m^2
+_STIFFNESS = (0.0, True, 1e10)  # N/m
+_DAMPING = (0.0, False, 1e8)  # N s/m
+_LENGTH = (0.0, True, 100.0)  # m
 _EXPONENT = (1.0, False, 3.0)  # n < 1 makes the stiffness infinite at the free length
 PARAM_RANGES = {
-    "m_s": _POSITIVE, "I_phi": _POSITIVE, "I_th": _POSITIVE, "m_uf": _POSITIVE, "m_ur": _POSITIVE,
-    "k_sf": _POSITIVE, "k_sr": _POSITIVE, "n_sf": _EXPONENT, "n_sr": _EXPONENT,
-    "c_up": _NONNEGATIVE, "c_down": _NONNEGATIVE,
-    "k_tf": _POSITIVE, "k_tr": _POSITIVE, "n_tf": _EXPONENT, "n_tr": _EXPONENT, "c_t": _NONNEGATIVE,
-    "a": _POSITIVE, "b": _POSITIVE, "s": _POSITIVE, "g": _POSITIVE,
+    "m_s": _MASS, "I_phi": _INERTIA, "I_th": _INERTIA, "m_uf": _MASS, "m_ur": _MASS,
+    "k_sf": _STIFFNESS, "k_sr": _STIFFNESS, "n_sf": _EXPONENT, "n_sr": _EXPONENT,
+    "c_up": _DAMPING, "c_down": _DAMPING,
+    "k_tf": _STIFFNESS, "k_tr": _STIFFNESS, "n_tf": _EXPONENT, "n_tr": _EXPONENT, "c_t": _DAMPING,
+    "a": _LENGTH, "b": _LENGTH, "s": _LENGTH, "g": (0.0, True, 1000.0),
 }
+# angles beyond a turn would only lose precision in sin(); psi0 is a phase in radians
 ROAD_RANGES = {
     "A": (0.0, False, 1.0),
     "f": (0.0, True, 100.0),
-    "alpha": (-math.inf, False, math.inf),
-    "beta": (-math.inf, False, math.inf),
-    "psi0": (-math.inf, False, math.inf),
+    "alpha": (-360.0, False, 360.0),
+    "beta": (-360.0, False, 360.0),
+    "psi0": (-1e6, False, 1e6),
 }
 
 
