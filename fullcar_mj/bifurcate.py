@@ -62,7 +62,7 @@ def main(argv: list[str] | None = None) -> int:
     lyap_periods = args.lyapunov_periods if args.lyapunov else None
     n = len(values)
     # held at once: q, qdot (n, keep, 7), t (n, keep), and the npz written from them
-    cli.check_budget("--num/--values/--keep", memory=3 * 8 * n * keep * 15, disk=8 * n * keep * 15,
+    cli.check_budget("--num/--values/--keep", (n, keep), memory=3 * 8 * n * keep * 15, disk=8 * n * keep * 15,
                      folder=args.out, force=args.force)
     out = output.claim(args.out, OUTPUTS)
 

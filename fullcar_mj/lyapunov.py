@@ -102,7 +102,7 @@ def scan(args, argv, params, road, transient, duration, steps_per_period, thread
                              f"({2 * segments / f.min():.4g} s) for {segments} segments")
     keep = min(100, n)
     # lambda1_many keeps one log per value and period, and the last `keep` states of each value
-    cli.check_budget("--duration/--values/--num", memory=3 * 8 * len(values) * (n + 14 * keep),
+    cli.check_budget("--duration/--values/--num", (duration, len(values)), memory=3 * 8 * len(values) * (n + 14 * keep),
                      folder=out, force=args.force)
     stem = f"lyapunov_{args.param}"
     out = output.claim(out, (f"{stem}.npz", f"{stem}.png"))
@@ -158,7 +158,7 @@ def main(argv: list[str] | None = None) -> int:
         raise ParameterError("--duration", args.duration, f">= {2 * segments} forcing periods "
                              f"({2 * segments / road.f:.4g} s at f = {road.f:g} Hz) for {segments} segments")
     samples = (nt + n) * road.period / timestep_for(params, road, steps_per_period) / WOLF_EVERY if args.wolf else 0
-    cli.check_budget("--transient/--duration", memory=3 * 8 * (n * (1 + 14 * args.spectrum) + 15 * samples),
+    cli.check_budget("--transient/--duration", (transient, duration), memory=3 * 8 * (n * (1 + 14 * args.spectrum) + 15 * samples),
                      folder=args.out, force=args.force)
     out = output.claim(args.out, ("lyapunov.json", "lyapunov.png"))
     t0 = time.perf_counter()

@@ -136,7 +136,7 @@ def main(argv: list[str] | None = None) -> int:
     args, params, road, steps_per_period, _ = cli.parse_job(build_parser(), argv)
     points, transient = args.points, args.transient
     section = parse_section(args)
-    cli.check_budget("--points", memory=3 * 8 * 15 * points, disk=8 * 15 * points, folder=args.out, force=args.force)
+    cli.check_budget("--points", points, memory=3 * 8 * 15 * points, disk=8 * 15 * points, folder=args.out, force=args.force)
     rerun_log.check_target(args)
     out = output.claim(args.out, OUTPUTS)
 

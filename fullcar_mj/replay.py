@@ -64,7 +64,7 @@ def main(argv: list[str] | None = None) -> int:
     if every > steps:
         raise ParameterError("--record-every", every, f"<= the run's {steps} RK4 steps ({duration:g} s)")
     # logged: the exact state (19 float64 columns) and the scene (~30 float32 numbers) per sample
-    cli.check_budget("--duration/--record-every", memory=3 * 8 * 40 * steps / every,
+    cli.check_budget("--duration/--record-every", (duration, every), memory=3 * 8 * 40 * steps / every,
                      disk=8 * 40 * steps / every, folder=Path(args.rrd).parent if args.rrd else ".", force=args.force)
     rerun_log.check_target(args)
     spawn = args.spawn or not args.rrd  # default: the viewer

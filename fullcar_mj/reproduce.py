@@ -33,24 +33,24 @@ DEFAULT_OUT = Path("report")
 
 def build_parser() -> cli.ArgumentParser:
     p = cli.ArgumentParser(prog=cli.prog("fullcar_mj.reproduce"), description=__doc__.split("\n\n")[0])
-    p.add_argument("--fidelity", default="quick", help="quick (minutes), paper (the paper's protocol, about "
-                   "1.5 h on 2 cores) or smoke (a pipeline check, meaningless numbers); default quick")
-    p.add_argument("--only", default=None, help="comma-separated stages to run: " + ",".join(REPORT_ORDER)
-                   + " (the report includes every stage cached in --out)")
+    cli.option(p, "--fidelity", cli.Choice(tuple(FIDELITIES)), default="quick",
+               help="quick (minutes), paper (the paper's protocol, about 1.5 h on 2 cores) or smoke (a pipeline "
+                    "check, meaningless numbers); default quick")
+    cli.option(p, "--only", cli.Text("stage names"), default=None, help="comma-separated stages to run: "
+               + ",".join(REPORT_ORDER) + " (the report includes every stage cached in --out)")
     cli.option(p, "--set", cli.Assignment(tuple(PARAM_RANGES)), action="append", default=[], metavar="NAME=VALUE",
                help="override a vehicle parameter in every stage (repeatable)")
-    p.add_argument("--kinematics", default="paper", help="paper or rigid, for every stage (default paper)")
+    cli.option(p, "--kinematics", cli.Choice(tuple(KINEMATICS)), default="paper",
+               help="paper or rigid, for every stage (default paper)")
     cli.option(p, "--model", cli.Text("an MJCF file"), default=str(MODEL_PATH),
                help="MJCF file (default models/fullcar.xml)")
-    p.add_argument("--threads", default="0", help="threads for batches (0: all cores)")
+    cli.option(p, "--threads", cli.Int(0, cli.MAX_THREADS), default=0, help="threads for batches (0: all cores)")
     cli.option(p, "--out", cli.Text("a folder"), default=str(DEFAULT_OUT), help=f"report folder (default {DEFAULT_OUT}/)")
     return p
 
 
 def _model_namespace(args) -> argparse.Namespace:
     """The model options of args in the shape cli.model_from_args expects."""
-    if args.kinematics not in KINEMATICS:
-        raise ParameterError("--kinematics", args.kinematics, "one of " + ", ".join(KINEMATICS))
     return argparse.Namespace(set=args.set, kinematics=args.kinematics, model=args.model,
                               A=None, f=None, alpha=None, beta=None)
 
@@ -61,15 +61,10 @@ OUTPUTS = ("REPORT.md", "claims.json") + tuple(f"{name}.png" for name in REPORT_
 @cli.job
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
-    if args.fidelity not in FIDELITIES:
-        raise ParameterError("--fidelity", args.fidelity, "one of " + ", ".join(FIDELITIES))
     only = REPORT_ORDER if args.only is None else tuple(x.strip() for x in args.only.split(",") if x.strip())
     bad = [x for x in only if x not in STAGES]
     if bad or not only:
         raise ParameterError("--only", args.only, "a comma-separated list of " + ", ".join(REPORT_ORDER))
-    threads = cli.Int(0, cli.MAX_THREADS)
-    if not threads.accepts(args.threads):
-        raise ParameterError("--threads", args.threads, threads.allowed)
     # validate the model options once, here, with their own names (every stage would reject them later)
     cli.model_from_args(_model_namespace(args))
     common = [x for name, value in args.set for x in ("--set", f"{name}={value!r}")]
@@ -84,14 +79,19 @@ def main(argv: list[str] | None = None) -> int:
     argvs = {name: stage_argv(name, args.fidelity, common) for name in RUN_ORDER}
     fps = {name: fingerprint(STAGES[name], argvs[name], args.model) for name in RUN_ORDER}
     records = {}
-    for name in RUN_ORDER:
-        folder = out / "cache" / name
-        if name in only:
-            records[name] = run_stage(STAGES[name], argvs[name], ["--threads", args.threads], fps[name], folder)
-        else:  # not asked for: in the report if its cache is valid for these inputs
-            hit = cached(STAGES[name], fps[name], folder)
-            if hit is not None:
-                records[name] = hit
+    try:
+        for name in RUN_ORDER:
+            folder = out / "cache" / name
+            if name in only:
+                records[name] = run_stage(STAGES[name], argvs[name], ["--threads", str(args.threads)], fps[name],
+                                          folder)
+            else:  # not asked for: in the report if its cache is valid for these inputs
+                hit = cached(STAGES[name], fps[name], folder)
+                if hit is not None:
+                    records[name] = hit
+    except KeyboardInterrupt:
+        print(f"the {len(records)} finished stages are cached in {out / 'cache'}: the same command continues")
+        raise
     meta = write_report(out, args.fidelity, records, command, time.perf_counter() - t0)
     print(f"wrote {out / 'REPORT.md'} ({meta['counts']}; {time.perf_counter() - t0:.1f} s)")
     return 0

@@ -118,7 +118,7 @@ def main(argv: list[str] | None = None) -> int:
     resume, resume_meta = load_checkpoint(ckpt_path, settings) if args.resume else (None, {})
     n = settings.frequencies.size
     # per-dwell results (2 directions x n steps x 5 arrays of 7) and a recorded block of each dwell
-    cli.check_budget("--fmin/--fmax/--df", memory=3 * 8 * (2 * n * 40 + 2 * 7 * min(settings.half, RECORD_BLOCK)),
+    cli.check_budget("--fmin/--fmax/--df", (settings.fmin, settings.fmax, settings.df), memory=3 * 8 * (2 * n * 40 + 2 * 7 * min(settings.half, RECORD_BLOCK)),
                      disk=2 * 8 * 2 * n * 40, folder=args.out, force=args.force)
     out = output.claim(args.out, OUTPUTS, resume=args.resume)
     command = output.command_line("fullcar_mj.sweep", argv)
@@ -156,11 +156,13 @@ def main(argv: list[str] | None = None) -> int:
         write_outputs(ck.result, out, meta_of(ck.result, False))
         print(f"stopped after {ck.result.done} of {n} steps; continue with --resume (checkpoint {ckpt_path})")
         return 0
-    except BaseException:
+    except BaseException as e:
         bar.close()
         try:  # keep what is finished: the partial sweep.npz next to the checkpoint
             ck, _ = load_checkpoint(ckpt_path, settings)
             write_outputs(ck.result, out, meta_of(ck.result, False))
+            if isinstance(e, KeyboardInterrupt):
+                print(f"kept {ck.result.done} of {n} dwells in {out / 'sweep.npz'}; continue with --resume")
         except Exception:  # noqa: BLE001 - the original error matters more
             pass
         raise

@@ -80,7 +80,7 @@ def main(argv: list[str] | None = None) -> int:
     coords = parse_coords(args.coords)
     samples = (stop - start) / timestep_for(params, road, steps_per_period) + 1
     # every RK4 step of the window: t, q, qdot, road (19 numbers), held about three times over
-    cli.check_budget("--start/--stop", memory=3 * 8 * 19 * samples, disk=8 * 19 * samples, folder=args.out,
+    cli.check_budget("--start/--stop", (start, stop), memory=3 * 8 * 19 * samples, disk=8 * 19 * samples, folder=args.out,
                      force=args.force)
     rerun_log.check_target(args)
     out = output.claim(args.out, OUTPUTS)

@@ -99,3 +99,30 @@ def test_sweep_cli_reports_divergence_in_one_line(tmp_path, capsys, monkeypatch)
     assert cli.run(sweep.main, argv) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "diverged" in err and "m_s" in err
+
+
+def test_lyapunov_scan_reports_the_diverged_value_and_keeps_the_rest(tmp_path, capsys, monkeypatch):
+    monkeypatch.setenv("FULLCAR_NO_PROGRESS", "1")
+    from fullcar_mj import lyapunov
+
+    out = tmp_path / "l"
+    assert cli.run(lyapunov.main, ["--param", "m_s", "--values", "1500,1e-3", "--alpha", "180", "--transient", "2",
+                                   "--duration", "10", "--out", str(out)]) == 0
+    assert "m_s = 0.001: diverged" in capsys.readouterr().out
+    with np.load(out / "lyapunov_m_s.npz") as z:
+        assert z["diverged"].tolist() == [False, True] and z["label"].tolist() == ["periodic", "divergent"]
+        assert np.isfinite(z["lambda1"][0]) and np.isnan(z["lambda1"][1])
+        assert "m_s" in json.loads(str(z["meta"]))["failed"]["0.001"]
+
+
+@pytest.mark.parametrize("job", ["poincare", "timeresponse", "replay"])
+def test_single_run_jobs_fail_in_one_line_naming_the_values(job, tmp_path, capsys, monkeypatch):
+    monkeypatch.setenv("FULLCAR_NO_PROGRESS", "1")
+    import importlib
+
+    main = importlib.import_module(f"fullcar_mj.{job}").main
+    where = ["--rrd", str(tmp_path / "r.rrd")] if job == "replay" else ["--out", str(tmp_path / "o")]
+    assert cli.run(main, ["--set", "m_s=1e-3"] + where) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "diverged" in err and "'m_s': 0.001" in err
+    assert list(tmp_path.iterdir()) == []  # nothing half-written, no folder left

@@ -354,15 +354,19 @@ def run_sweep(settings: SweepSettings, *, threads: int = 2, resume: Checkpoint |
             raise ParameterError("checkpoint", "state", f"a state of shape {b.state.shape}",
                                  f"the checkpoint holds {ck.state.shape}")
         b.state[:] = ck.state
-    res, psi = ck.result, ck.psi.copy()
-    ck.psi = psi
+    res, psi = ck.result, ck.psi.copy()  # psi: the road phases now
     n, N = res.n, s.nstep
     first = N - s.half
     time_ = b.bind("time")
+    # The last finished dwell boundary as one tuple (state, road phases, dwells done, settled),
+    # replaced in a single assignment, so that an interrupt at any instant checkpoints a
+    # consistent boundary; the result rows past `done` are simply recomputed on resuming.
+    boundary = (ck.state, ck.psi.copy(), res.done, ck.settled)
     last_saved = res.done
 
     def save():
         nonlocal last_saved
+        ck.state, ck.psi, res.done, ck.settled = boundary
         if checkpoint is not None:
             checkpoint(ck)
         last_saved = res.done
@@ -413,21 +417,20 @@ def run_sweep(settings: SweepSettings, *, threads: int = 2, resume: Checkpoint |
 
     try:
         with callback.installed():
-            if not ck.settled:
+            if not boundary[3]:
                 # unrecorded dwells at the first frequency of each sweep, from rest: the recorded
                 # sweep starts on the settled response, as the paper's down sweep starts from the
                 # end of its up sweep
                 for _ in range(s.settle):
                     dwell(res.f[:, 0], res.dt[:, 0], None)
-                ck.state, ck.settled = b.state.copy(), True
-            while res.done < n:
-                k = res.done
+                boundary = (b.state.copy(), psi.copy(), 0, True)
+            while boundary[2] < n:
+                k = boundary[2]
                 if stop_after is not None and k >= stop_after:
                     raise StopSweep(f"stopped after {k} dwells")
                 dwell(res.f[:, k], res.dt[:, k], k)
-                res.done = k + 1
-                ck.state = b.state.copy()
-                if res.done - last_saved >= checkpoint_every and res.done < n:
+                boundary = (b.state.copy(), psi.copy(), k + 1, True)
+                if k + 1 - last_saved >= checkpoint_every and k + 1 < n:
                     save()
     except BaseException:  # StopSweep, KeyboardInterrupt, DivergenceError: keep the finished dwells
         save()

@@ -24,7 +24,7 @@ from typing import Callable
 import numpy as np
 from tqdm import tqdm
 
-from ..model import (DEFAULT_STEPS_PER_PERIOD, KINEMATICS, MODEL_PATH, PARAM_RANGES, ROAD_RANGES,
+from ..model import (DEFAULT_STEPS_PER_PERIOD, KINEMATICS, MAX_STEPS_PER_PERIOD, MODEL_PATH, PARAM_RANGES, ROAD_RANGES,
                      DivergenceError, JobFailed, ParameterError, Params, Road, base_model)
 from . import output
 
@@ -32,7 +32,6 @@ from . import output
 #: would overflow MuJoCo's int step counts); what fits is further checked against memory and disk
 MAX_COUNT = 10**8
 MAX_SECONDS = 1e7
-MAX_STEPS_PER_PERIOD = 10**6
 MAX_THREADS = 4096
 #: outputs larger than this are written only with --force (a typo in a window or a count should not
 #: fill the disk)
@@ -351,23 +350,25 @@ def _gb(x: float) -> str:
     return f"{x / 1e9:.3g} GB"
 
 
-def check_budget(options: str, *, memory: float = 0.0, disk: float = 0.0, folder=".", force: bool = False) -> None:
+def check_budget(options: str, given, *, memory: float = 0.0, disk: float = 0.0, folder=".",
+                 force: bool = False) -> None:
     """Refuse a run whose estimated memory (bytes held at once) or disk use (bytes written) is more
-    than this machine has, naming the options that ask for it and the estimate; --force runs it."""
+    than this machine has (or, for outputs, more than MAX_OUTPUT_BYTES), naming the options that
+    ask for it, their values and the estimate; --force runs it anyway."""
     if force:
         return
     mem_free = 0.8 * available_memory()
     if memory > mem_free:
-        raise ParameterError(options, "these values", f"a run that fits in memory ({_gb(mem_free)} available)",
-                             f"it needs about {_gb(memory)}; ask for less or pass --force")
+        raise ParameterError(options, given, f"a run that fits in memory ({_gb(mem_free)} available; this one "
+                             f"needs about {_gb(memory)})", "ask for less, or pass --force")
     if disk > MAX_OUTPUT_BYTES:
-        raise ParameterError(options, "these values", f"outputs of at most {_gb(MAX_OUTPUT_BYTES)} without --force",
-                             f"they would take about {_gb(disk)}; ask for less or pass --force")
+        raise ParameterError(options, given, f"outputs of at most {_gb(MAX_OUTPUT_BYTES)} without --force (these "
+                             f"would take about {_gb(disk)})", "ask for less, or pass --force")
     where = output.nearest_existing(folder)
     disk_free = shutil.disk_usage(where).free
     if disk > disk_free:
-        raise ParameterError(options, "these values", f"outputs that fit on the disk ({_gb(disk_free)} free "
-                             f"at {where})", f"they need about {_gb(disk)}; ask for less or pass --force")
+        raise ParameterError(options, given, f"outputs that fit on the disk ({_gb(disk_free)} free at {where}; these "
+                             f"need about {_gb(disk)})", "ask for less, or pass --force")
 
 
 def progress(total: int, desc: str, unit: str) -> tqdm:

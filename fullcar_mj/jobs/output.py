@@ -93,9 +93,13 @@ def check_target(path) -> Path:
 def nearest_existing(path) -> Path:
     """The deepest existing folder on the way to path (path itself if it exists)."""
     existing = Path(path).absolute()
-    while not existing.exists():
+    while True:
+        try:
+            if existing.exists():
+                return existing
+        except OSError:  # a name too long for the file system: not there either
+            pass
         existing = existing.parent
-    return existing
 
 
 def check_folder(folder) -> Path:
@@ -106,6 +110,10 @@ def check_folder(folder) -> Path:
     folder = Path(folder)
     if not str(folder).strip():
         raise ParameterError("--out", str(folder), "a folder name", "empty")
+    limit = os.pathconf("/", "PC_NAME_MAX")
+    long = [part for part in folder.parts if len(part.encode()) > limit]
+    if long:
+        raise ParameterError("--out", str(folder), f"names of at most {limit} bytes", f"{long[0][:40]}... is longer")
     if folder.exists() and not folder.is_dir():
         raise ParameterError("--out", str(folder), "a folder (or a new name)", "it is an existing file")
     existing = nearest_existing(folder)
@@ -113,10 +121,6 @@ def check_folder(folder) -> Path:
         raise ParameterError("--out", str(folder), "a path through folders", f"{existing} is a file")
     if not os.access(existing, os.W_OK | os.X_OK):
         raise ParameterError("--out", str(folder), "a folder this user can write to", f"{existing} is not writable")
-    limit = os.pathconf(existing, "PC_NAME_MAX")
-    long = [part for part in folder.parts if len(part.encode()) > limit]
-    if long:
-        raise ParameterError("--out", str(folder), f"names of at most {limit} bytes", f"{long[0][:40]}... is longer")
     return folder
 
 

@@ -68,6 +68,10 @@ def check_target(args) -> None:
     if getattr(args, "rrd", None):
         try:
             output.check_folder(Path(args.rrd).parent)
+        except ParameterError as e:
+            raise ParameterError("--rrd", args.rrd, "a file in a folder that can be written",
+                                 f"{Path(args.rrd).parent}: {e.detail}") from None
+        try:
             output.check_target(args.rrd)
         except ParameterError as e:
             raise ParameterError("--rrd", args.rrd, e.allowed, e.detail) from None
@@ -248,17 +252,41 @@ def log_trajectory(rec: rr.RecordingStream, traj, *, first_sample: int = 0) -> N
 # ----------------------------------------------------------------------------- point clouds
 
 
+def _axis_names(root: str, name: str) -> tuple[str, str]:
+    """(x, y) axis names of the cloud `name` under `root`: a Poincare map plots the coordinate
+    against its rate, a bifurcation diagram the swept value against the coordinate."""
+    unit = UNITS.get(name, "")
+    if root == BIFURCATION:
+        return "swept value", f"{name} [{unit}]"
+    return f"{name} [{unit}]", f"d{name}/dt [{unit}/s]"
+
+
 def _log_cloud(rec, root: str, name: str, xy: np.ndarray, color) -> None:
-    """(x, y) points at root/name/points, under a static scale that flips y upward (rerun's 2-D
-    view draws y downward) and brings the cloud to a unit box; the logged positions stay the data."""
+    """(x, y) points at root/name/points, under a static transform that maps the cloud's range
+    onto the unit square [0, 1]^2 with y upward (rerun's 2-D view draws y downward); the logged
+    positions stay the data. root/name/axes draws the axes in those view coordinates: the frame
+    of the square, the axis names (x: the coordinate, y: its rate, with units) and the end values."""
     xy = np.asarray(xy, float).reshape(-1, 2)
     xy = xy[np.all(np.isfinite(xy), axis=1)]
-    span = np.ptp(xy, axis=0) if len(xy) else np.ones(2)
-    span = np.where(span > 0, span, 1.0)
+    lo = xy.min(axis=0) if len(xy) else np.zeros(2)
+    hi = xy.max(axis=0) if len(xy) else np.ones(2)
+    span = np.where(hi - lo > 0, hi - lo, 1.0)
+    # view (u, w) = ((x - x0) / dx, (y1 - y) / dy): scale first, then translate (rerun's order);
     # the transform sits on the points entity itself: a view's origin ignores its own transform
-    rec.log(f"{root}/{name}/points", rr.Transform3D(scale=(1.0 / span[0], -1.0 / span[1], 1.0)), static=True)
+    rec.log(f"{root}/{name}/points", rr.Transform3D(translation=(-lo[0] / span[0], hi[1] / span[1], 0.0),
+                                                    scale=(1.0 / span[0], -1.0 / span[1], 1.0)), static=True)
     rec.log(f"{root}/{name}/points", rr.Points2D(xy, radii=rr.Radius.ui_points(1.0), colors=[color]),
             static=True)
+    xname, yname = _axis_names(root, name)
+    grey = (110, 110, 110)
+    rec.log(f"{root}/{name}/axes", rr.LineStrips2D([[(0, 0), (0, 1), (1, 1)]], radii=rr.Radius.ui_points(0.75),
+                                                   colors=[grey]), static=True)
+    # labels sit on invisible points; rerun centres a label under its point. Below the x axis: its
+    # end values, then its name; left of the y axis: its end values; above it: its name.
+    labels = [f"{lo[0]:.3g}", f"{hi[0]:.3g}", xname, f"{lo[1]:.3g}", f"{hi[1]:.3g}", yname]
+    at = [(0.0, 1.02), (1.0, 1.02), (0.5, 1.22), (-0.27, 0.91), (-0.27, -0.09), (0.3, -0.32)]
+    rec.log(f"{root}/{name}/axes/labels", rr.Points2D(at, radii=[0.0], colors=[grey], labels=labels,
+                                                      show_labels=True), static=True)
 
 
 def log_poincare(rec: rr.RecordingStream, section_q, section_qdot, *, root: str = POINCARE) -> None:
@@ -288,24 +316,53 @@ def log_bifurcation(rec: rr.RecordingStream, values, q, param: str, *, root: str
 # ----------------------------------------------------------------------------- blueprints
 
 
+#: the scene is seen from the front left, 25 deg above the road: a three-quarter view of the whole
+#: car (body box, four wheels, road patches), looking at the middle of the car (body frame: x forward,
+#: y left, z up; see scene_geometry)
+EYE_TARGET = (-0.15, 0.0, 0.55)
+EYE_POSITION = (5.31, 4.58, 3.72)
+
+#: both timelines (time, sample) from the first to the last sample, whatever the cursor
+_WHOLE_RUN = [rrb.VisibleTimeRange(tl, start=rrb.TimeRangeBoundary.infinite(), end=rrb.TimeRangeBoundary.infinite())
+              for tl in ("time", "sample")]
+
+#: the unit square of a point cloud (see _log_cloud) with room for the axis labels
+_CLOUD_BOUNDS = rrb.VisualBounds2D(x_range=[-0.54, 1.12], y_range=[-0.34, 1.44])
+
+
 def _poincare_grid(root: str = POINCARE, what: str = "Poincare") -> rrb.Grid:
-    return rrb.Grid(*[rrb.Spatial2DView(origin=f"{root}/{c}", name=f"{what} {c}") for c in COORDINATES],
-                    grid_columns=2, name=what)
+    views = []
+    for c in COORDINATES:
+        views.append(rrb.Spatial2DView(origin=f"{root}/{c}", name=f"{what} {c}",
+                                       visual_bounds=_CLOUD_BOUNDS, background=(255, 255, 255)))
+    return rrb.Grid(*views, grid_columns=2, name=what)
+
+
+def _series(name: str, origin: str, contents=None) -> rrb.TimeSeriesView:
+    """A time series over the whole run (not only up to the time cursor)."""
+    kw = {} if contents is None else {"contents": contents}
+    return rrb.TimeSeriesView(origin=origin, name=name, time_ranges=_WHOLE_RUN, **kw)
+
+
+def car_view() -> rrb.Spatial3DView:
+    """The 3-D car from a three-quarter view (EYE_POSITION, EYE_TARGET), z up."""
+    return rrb.Spatial3DView(origin=WORLD, name="car", eye_controls=rrb.EyeControls3D(
+        kind=rrb.Eye3DKind.Orbital, position=EYE_POSITION, look_target=EYE_TARGET, eye_up=(0.0, 0.0, 1.0)))
 
 
 def trajectory_blueprint() -> rrb.Blueprint:
     """3-D car | time series (z_s, angles, wheels, road) | Poincare maps, side by side."""
     q = f"{STATE}/q"
     series = rrb.Vertical(
-        rrb.TimeSeriesView(origin=f"{q}/z_s", name="z_s [m]"),
-        rrb.TimeSeriesView(origin=q, contents=[f"{q}/phi", f"{q}/theta"], name="phi, theta [rad]"),
-        rrb.TimeSeriesView(origin=q, contents=[f"{q}/z_{c}" for c in CORNERS], name="wheels [m]"),
-        rrb.TimeSeriesView(origin=f"{STATE}/road", name="road r_k(t) [m]"),
+        _series("z_s [m]", f"{q}/z_s"),
+        _series("phi, theta [rad]", q, [f"{q}/phi", f"{q}/theta"]),
+        _series("wheels [m]", q, [f"{q}/z_{c}" for c in CORNERS]),
+        _series("road r_k(t) [m]", f"{STATE}/road"),
         name="time series",
     )
     return rrb.Blueprint(
-        rrb.Horizontal(rrb.Spatial3DView(origin=WORLD, name="car"), series, _poincare_grid(),
-                       column_shares=[3, 2, 2]),
+        rrb.Horizontal(car_view(), series, _poincare_grid(), column_shares=[3, 2, 2]),
+        rrb.TimePanel(state="collapsed", timeline="time"),  # opens on simulated time, not log_time
         collapse_panels=True,
     )
 

@@ -15,6 +15,9 @@ from .params import Params, Road
 
 DEFAULT_STEPS_PER_PERIOD = 128
 MIN_STEPS_PER_PERIOD = 16
+#: more steps per period than this gain no accuracy in double precision and overflow MuJoCo's int
+#: step counts over long runs
+MAX_STEPS_PER_PERIOD = 10**6
 #: RK4 accuracy bound on omega_max * dt (RK4's stability limit on the imaginary axis is 2.83)
 MAX_OMEGA_DT = 0.5
 
@@ -56,10 +59,10 @@ def timestep_for(params: Params, road: Road, steps_per_period: int | None = None
     n = DEFAULT_STEPS_PER_PERIOD if steps_per_period is None else steps_per_period
     n_min = max(MIN_STEPS_PER_PERIOD, math.ceil(road.period / dt_max))
     try:
-        n = integer("steps_per_period", n, n_min)
+        n = integer("steps_per_period", n, n_min, MAX_STEPS_PER_PERIOD)
     except ParameterError:
-        raise ParameterError("steps_per_period", n, f"an integer >= {n_min} at f = {road.f:g} Hz",
-                             accuracy) from None
+        raise ParameterError("steps_per_period", n, f"an integer >= {n_min} at f = {road.f:g} Hz "
+                             f"(and <= {MAX_STEPS_PER_PERIOD:g})", accuracy) from None
     return road.period / n
 
 
