@@ -4,7 +4,7 @@ VENV ?= .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed-stamp
 
-.PHONY: setup demo test test-slow test-all bench reproduce reproduce-paper clean
+.PHONY: setup chromium demo test test-slow test-all figures bench reproduce reproduce-paper clean
 
 # (re)install when the package definition or the compiled callback changes
 $(STAMP): pyproject.toml setup.py fullcar_mj/engine/csrc/passive.c
@@ -14,17 +14,32 @@ $(STAMP): pyproject.toml setup.py fullcar_mj/engine/csrc/passive.c
 
 setup: $(STAMP)
 
+# Debian's chromium, which tests/test_viewer_browser.py drives through playwright (no browser
+# download): installed with apt-get when missing and make runs as root; otherwise the test fails
+# saying what to install
+chromium:
+	@command -v chromium >/dev/null 2>&1 || { \
+	  if [ "$$(id -u)" = 0 ]; then \
+	    apt-get update && DEBIAN_FRONTEND=noninteractive apt-get install -y --no-install-recommends chromium; \
+	  else \
+	    echo "chromium is missing and make is not root: tests/test_viewer_browser.py will fail (apt-get install chromium)" >&2; \
+	  fi; }
+
 demo: $(STAMP)
 	$(BIN)/python -m fullcar_mj.bifurcate
 
-test: $(STAMP)
+test: $(STAMP) chromium
 	$(BIN)/python -m pytest
 
 test-slow: $(STAMP)
 	$(BIN)/python -m pytest -m slow
 
-test-all: $(STAMP)
+test-all: $(STAMP) chromium
 	$(BIN)/python -m pytest -m "slow or not slow"
+
+# the README's viewer screenshot (docs/figures/viewer.png), from the browser test
+figures: $(STAMP) chromium
+	FULLCAR_UPDATE_FIGURES=1 $(BIN)/python -m pytest -q tests/test_viewer_browser.py
 
 # every figure of the paper and report/REPORT.md (quick: minutes; paper: the paper's protocol, ~1.5 h)
 reproduce: $(STAMP)

@@ -132,7 +132,8 @@ class ManyLyapunovResult(_Estimate):
     lambda1, stderr (m,): nats per unit of dt, NaN where the system failed; segments
     (m, n_segments); reason (m,): empty on success; failed_at (m,): the interval in which a system
     failed (0: it did not); states (m, keep, d): the reference trajectory's states after the last
-    ``keep`` accumulated intervals (NaN for failed systems); dt (m,) the interval of each system.
+    ``keep`` accumulated intervals (NaN for failed systems); dt (m,) the interval of each system;
+    settled_at (m,): the interval after which the settle hook stopped a system (0: it did not).
     """
 
     lambda1: np.ndarray
@@ -146,6 +147,7 @@ class ManyLyapunovResult(_Estimate):
     renorm_every: int
     n_segments: int
     transient: int
+    settled_at: np.ndarray = dataclasses.field(default=None, kw_only=True)
     reason: tuple = dataclasses.field(default=(), kw_only=True)
 
     @property
@@ -308,9 +310,10 @@ def _counts(n, transient, renorm_every, n_segments) -> tuple[int, int, int, int,
 # --------------------------------------------------------------------------
 # 1. two-trajectory (Benettin) largest exponent, one system or many in lockstep
 # --------------------------------------------------------------------------
-def _benettin(step, X0, dt, n, d0, transient, renorm_every, n_segments, rng, keep, progress):
+def _benettin(step, X0, dt, n, d0, transient, renorm_every, n_segments, rng, keep, progress, settle=None):
     """The lockstep Benettin loop behind lyapunov and lyapunov_many: per-interval logs (m, M) of the
-    renormalisations, states, reasons and the interval each failed system failed in."""
+    renormalisations, states, reasons, the interval each failed system failed in, and the systems
+    `settle` stopped: {system: (interval, lambda1, orbit)}."""
     m_sys, d = X0.shape
     M = n // renorm_every
     u = _make_rng(rng).standard_normal(d)
@@ -332,6 +335,7 @@ def _benettin(step, X0, dt, n, d0, transient, renorm_every, n_segments, rng, kee
     active = np.array([i for i in range(m_sys) if not reasons[i]], dtype=np.int64)
     log_d0 = math.log(d0)
     count = since = 0
+    settled = {}
     for it in range(1, transient + n + 1):
         if active.size == 0:
             break
@@ -382,9 +386,19 @@ def _benettin(step, X0, dt, n, d0, transient, renorm_every, n_segments, rng, kee
             count += 1
         Xa[:, 1] = Xa[:, 0] + delta * (d0 / dist)[:, None]
         X[active] = Xa
+        if settle is not None and active.size and renorm_every == 1:
+            # the accumulated index of interval it + s is it + s - transient - 1; kept from M - keep on
+            kept_from = max(1, M - keep + transient + 1 - it)
+            for i, (lam, orbit) in settle(it, active, Xa[:, 0], kept_from, transient + n - it).items():
+                settled[i] = (it, lam, orbit)
+                for s_ in range(max(1, kept_from), transient + n - it + 1):
+                    slot = it + s_ - transient - 1 - (M - keep)
+                    if 0 <= slot < keep:
+                        states[i, slot] = orbit[s_ % len(orbit)]
+            active = np.array([i for i in active if i not in settled], dtype=np.int64)
     for i in np.flatnonzero([bool(r) for r in reasons]):
         states[i] = np.nan
-    return logs, count, states, reasons, failed_at
+    return logs, count, states, reasons, failed_at, settled
 
 
 def lyapunov(
@@ -455,8 +469,8 @@ def lyapunov(
             raise ValueError(f"step must return an array of shape (2, {d}), got {out.shape}")
         return out[None]
 
-    logs, count, _, reasons, _ = _benettin(step_one, x0[None], dt, n, d0, transient, renorm_every,
-                                           n_segments, rng, 0, None)
+    logs, count, _, reasons, _, _ = _benettin(step_one, x0[None], dt, n, d0, transient, renorm_every,
+                                              n_segments, rng, 0, None)
     logs = logs[0]
     interval_time = renorm_every * dt
     times = interval_time * np.arange(1, count + 1)
@@ -494,6 +508,7 @@ def lyapunov_many(
     rng=None,
     keep: int = 0,
     progress: Callable[[int], None] | None = None,
+    settle: Callable | None = None,
 ) -> ManyLyapunovResult:
     """Largest exponents of m systems by Benettin's method, all advanced in lockstep.
 
@@ -514,6 +529,12 @@ def lyapunov_many(
         Keep the reference states after the last ``keep`` accumulated intervals (``states``).
     progress : callable, optional
         ``progress(it)`` after each interval (``transient + n`` in all).
+    settle : callable, optional
+        Early exit (renorm_every = 1 only): ``settle(it, ids, X, kept_from, left) -> {i: (lambda1,
+        orbit)}`` is given the reference states X (len(ids), d) after interval it, in how many
+        intervals the next kept state comes and how many are left; the systems it returns stop
+        there with that exponent (stderr 0, ``settled_at`` = it), their later kept states filled
+        from `orbit` (k, d), orbit[s % k] being the state s intervals on.
     d0 : float
         As in :func:`lyapunov`; a system whose state makes it inadmissible fails with a reason.
 
@@ -529,21 +550,27 @@ def lyapunov_many(
     n, transient, renorm_every, n_segments, m = _counts(n, transient, renorm_every, n_segments)
     d0 = positive_finite("d0", d0)
     keep = integer("keep", keep, 0, m)
-    logs, _, states, reasons, failed_at = _benettin(step, X0, dt, n, d0, transient, renorm_every,
-                                                    n_segments, rng, keep, progress)
+    logs, _, states, reasons, failed_at, settled = _benettin(step, X0, dt, n, d0, transient, renorm_every,
+                                                             n_segments, rng, keep, progress, settle)
     interval_time = renorm_every * dt
     lam = np.full(m_sys, np.nan)
     err = np.full(m_sys, np.nan)
     seg = np.full((m_sys, n_segments), np.nan)
+    settled_at = np.zeros(m_sys, np.int64)
     for i in range(m_sys):
         if reasons[i]:
+            continue
+        if i in settled:  # the exponent the settle hook gave (e.g. from Floquet multipliers), exact
+            settled_at[i], lam[i] = settled[i][0], settled[i][1]
+            err[i] = 0.0
             continue
         lam[i] = logs[i].sum() / (m * interval_time[i])
         seg[i] = _segment_rates(logs[i], interval_time[i], n_segments)
         err[i] = float(_stderr(seg[i]))
     return ManyLyapunovResult(lambda1=lam, stderr=err, segments=seg, reason=tuple(reasons),
                               failed_at=failed_at, states=states, n=n, dt=dt, d0=d0,
-                              renorm_every=renorm_every, n_segments=n_segments, transient=transient)
+                              renorm_every=renorm_every, n_segments=n_segments, transient=transient,
+                              settled_at=settled_at)
 
 
 # --------------------------------------------------------------------------

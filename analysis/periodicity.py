@@ -36,3 +36,51 @@ def recurrence_period(points, tol: float, *, max_period: int = 16) -> tuple[int,
             return p, err
         best = min(best, err)
     return 0, best
+
+
+def settled_period(history, *, max_period: int = 16, rtol: float = 1e-10, floor: float = 1e-9,
+                   repeats: int = 2, count=None) -> tuple[np.ndarray, np.ndarray]:
+    """Whether sequences of strobe points have settled on a periodic orbit, to a tolerance.
+
+    history (n, L, d): the last L strobe points of n sequences, oldest first; count (n,): how many
+    of them are real (the last count; default L). For each sequence, the smallest k <= max_period
+    for which the last `repeats` full repeats (repeats * k recurrences, so (repeats + 1) k points)
+    all satisfy |x_j - x_{j-k}| <= tol per coordinate, with tol = rtol * max(max_j |x_j|, floor)
+    over those points (each coordinate's scale, at least `floor` in its units). Returns
+    (k (n,), 0 where none; change (n, d): the largest |x_j - x_{j-k}| / tol over the last k
+    recurrences, i.e. how far the latest repeat still moved, in units of the tolerance; inf where
+    k = 0).
+    """
+    h = np.asarray(history, dtype=float)
+    if h.ndim != 3:
+        raise ParameterError("history", h.shape, "an array of shape (n, L, d)")
+    max_period = integer("max_period", max_period, 1)
+    repeats = integer("repeats", repeats, 1)
+    n, L, d = h.shape
+    count = np.full(n, L) if count is None else np.minimum(np.asarray(count), L)
+    k_found = np.zeros(n, np.int64)
+    change = np.full((n, d), np.inf)
+    # a cheap necessary condition first: the latest point must already repeat for some k (to the
+    # tolerance of the whole history's scale, which is no smaller than any window's)
+    kmax = min(max_period, L - 1)
+    with np.errstate(invalid="ignore"):
+        loose = rtol * np.maximum(np.nanmax(np.abs(h), axis=1), floor)  # (n, d)
+        last = np.abs(h[:, -1:] - h[:, L - 1 - kmax:L - 1][:, ::-1]) <= loose[:, None, :]  # (n, kmax, d)
+    maybe = np.flatnonzero(np.any(np.all(last, axis=2), axis=1))
+    if maybe.size < n:
+        if maybe.size:
+            k_found[maybe], change[maybe] = settled_period(h[maybe], max_period=max_period, rtol=rtol, floor=floor,
+                                                           repeats=repeats, count=count[maybe])
+        return k_found, change
+    for k in range(1, max_period + 1):
+        w = (repeats + 1) * k
+        if w > L:
+            break
+        win = h[:, L - w:]
+        tol = rtol * np.maximum(np.abs(win).max(axis=1), floor)[:, None, :]  # (n, 1, d)
+        with np.errstate(invalid="ignore"):
+            rec = np.abs(win[:, k:] - win[:, :-k]) / tol  # (n, repeats k, d)
+            new = (k_found == 0) & (count >= w) & np.all(rec <= 1.0, axis=(1, 2))
+        k_found[new] = k
+        change[new] = rec[new, -k:].max(axis=1)
+    return k_found, change

@@ -18,6 +18,7 @@ import numpy as np
 
 from .engine import strobe
 from .jobs import cli, figures, output, rerun_log
+from .engine import settle
 from .jobs.exponents import label_values, lambda1_many
 from .model import COORDINATES, PARAM_UNITS, UNITS, ParameterError, timestep_for
 
@@ -41,7 +42,7 @@ def build_parser() -> cli.ArgumentParser:
                         "--lyapunov-periods accumulated")
     cli.option(s, "--lyapunov-periods", cli.Int(20), default=LYAPUNOV_PERIODS, help="accumulated periods of "
                "lambda1 per value (default 400 = 125 s at 3.2 Hz; docs/lyapunov.md)")
-    cli.add_model_arguments(p)
+    cli.add_model_arguments(p, early_exit=True)
     rerun_log.add_arguments(p)
     cli.option(p, "--out", cli.Text("a folder"), default=str(DEFAULT_OUT), help=f"output folder (default {DEFAULT_OUT})")
     return p
@@ -71,11 +72,15 @@ def main(argv: list[str] | None = None) -> int:
     t = np.full((n, keep), np.nan)
     diverged = np.zeros(n, bool)
     done = np.zeros(n, bool)
+    stopped = np.full(n, periods, np.int64)  # periods simulated (early exit: fewer)
+    orbit_period = np.zeros(n, np.int64)  # period of the stable orbit a run stopped on (0: none)
+    orbit_lambda1 = np.full(n, np.nan)
     base_meta = dict(
         job="bifurcate", param=args.param, values=values, periods=periods, keep=keep,
         initial_state="zero", strobe="t_k = k/f", steps_per_period=spp, kinematics=args.kinematics,
         threads=threads, model=str(Path(args.model).resolve()), params=params.asdict(), road=road.asdict(),
         state_order=list(COORDINATES), units={**UNITS, args.param: PARAM_UNITS[args.param]},
+        early_exit=settle.metadata(args.early_exit),
     )
     if args.lyapunov:
         base_meta["lyapunov"] = dict(method="Benettin two-trajectory through the MuJoCo period map from each "
@@ -89,7 +94,8 @@ def main(argv: list[str] | None = None) -> int:
                                complete=complete, finished=int(done.sum()), wall_s=round(wall, 3),
                                diverged_values=values[diverged], divergence_reasons=reasons)
         output.save_npz(out / "bifurcation.npz", meta, values=values, q=q, qdot=qdot, t=t,
-                        param=np.array(args.param), done=done, diverged=diverged, **extra)
+                        param=np.array(args.param), done=done, diverged=diverged, stopped=stopped,
+                        orbit_period=orbit_period, **extra)
         return meta
 
     # blocks of runs keep the batch busy on all threads while letting an interrupt keep finished blocks
@@ -101,9 +107,10 @@ def main(argv: list[str] | None = None) -> int:
             hi = min(n, lo + block)
             ps, rs = zip(*runs[lo:hi])
             res = strobe(list(ps), list(rs), periods=periods, keep=keep, kinematics=args.kinematics,
-                         steps_per_period=steps_per_period, threads=threads, model_path=args.model,
-                         progress=lambda k, m=hi - lo: bar.update(m))
+                         steps_per_period=steps_per_period, threads=threads, early_exit=args.early_exit,
+                         model_path=args.model, progress=lambda k, m=hi - lo: bar.update(m))
             q[lo:hi], qdot[lo:hi], t[lo:hi], diverged[lo:hi] = res.q, res.qdot, res.t, ~res.ok
+            stopped[lo:hi], orbit_period[lo:hi], orbit_lambda1[lo:hi] = res.stopped, res.orbit_period, res.lambda1
             reasons.extend(r for r in res.reason if r)
             done[lo:hi] = True
             if hi < n:
@@ -115,17 +122,23 @@ def main(argv: list[str] | None = None) -> int:
         bar.close()
     if args.lyapunov:
         save(complete=False, wall=time.perf_counter() - t0)
-        bar = cli.progress(ALIGN_PERIODS + lyap_periods, "lambda1 per value", "period")
-        try:
-            ps, rs = [p for p, _ in runs], [r for _, r in runs]
-            lam = lambda1_many(ps, rs, transient=ALIGN_PERIODS, periods=lyap_periods, q0=q[:, -1],
-                               qdot0=qdot[:, -1], t0=periods * np.array([r.period for r in rs]),
-                               kinematics=args.kinematics, steps_per_period=steps_per_period, threads=threads,
-                               progress=lambda k: bar.update(1), model_path=args.model)
-        finally:
-            bar.close()
-        label, period = label_values(np.concatenate([q, qdot], axis=2), lam.lambda1, lam.stderr, ~lam.ok)
-        extra.update(lambda1=lam.lambda1, lambda1_err=lam.stderr, label=label, period=period)
+        # a value that stopped on a stable orbit has lambda1 = ln|mu|max / (k T) from its multipliers;
+        # the others get Benettin's estimate, continued from their end state
+        lam1, err, failed = orbit_lambda1.copy(), np.where(orbit_period > 0, 0.0, np.nan), diverged.copy()
+        rest = np.flatnonzero((orbit_period == 0) & ~diverged)
+        if rest.size:
+            bar = cli.progress(ALIGN_PERIODS + lyap_periods, "lambda1 per value", "period")
+            try:
+                ps, rs = [runs[i][0] for i in rest], [runs[i][1] for i in rest]
+                lam = lambda1_many(ps, rs, transient=ALIGN_PERIODS, periods=lyap_periods, q0=q[rest, -1],
+                                   qdot0=qdot[rest, -1], t0=periods * np.array([r.period for r in rs]),
+                                   kinematics=args.kinematics, steps_per_period=steps_per_period, threads=threads,
+                                   progress=lambda k: bar.update(1), model_path=args.model)
+            finally:
+                bar.close()
+            lam1[rest], err[rest], failed[rest] = lam.lambda1, lam.stderr, ~lam.ok
+        label, period = label_values(np.concatenate([q, qdot], axis=2), lam1, err, failed)
+        extra.update(lambda1=lam1, lambda1_err=err, label=label, period=period)
     meta = save(complete=True, wall=time.perf_counter() - t0)
     output.save_figure(figures.bifurcation(values, q, args.param, meta, labels=extra.get("label")),
                        out / "bifurcation.png", meta)
@@ -135,8 +148,9 @@ def main(argv: list[str] | None = None) -> int:
             rerun_log.log_bifurcation(rec, values, q, args.param)
     for r in reasons:
         print(f"warning: {r}")
-    print(f"wrote {out / 'bifurcation.npz'} and {out / 'bifurcation.png'} "
-          f"({n} values, {time.perf_counter() - t0:.1f} s, {int(diverged.sum())} diverged)")
+    print(f"wrote {out / 'bifurcation.npz'} and {out / 'bifurcation.png'} ({n} values, "
+          f"{time.perf_counter() - t0:.1f} s, {int(diverged.sum())} diverged, {int((orbit_period > 0).sum())} "
+          f"stopped early on a stable orbit)")
     return 0
 
 

@@ -27,6 +27,7 @@ from analysis.exponents import lyapunov, lyapunovspectrum, wolf
 
 from .engine import FD_EPS, period_map, simulate, tangent_map
 from .jobs import cli, figures, output, paper
+from .engine import settle
 from .jobs.exponents import label_values, lambda1_many
 from .model import COORDINATES, PARAM_UNITS, UNITS, ParameterError, timestep_for
 
@@ -50,7 +51,7 @@ def build_parser() -> cli.ArgumentParser:
     g.add_argument("--spectrum", action="store_true", help="also the QR spectrum (MuJoCo FD tangent maps)")
     g.add_argument("--wolf", action="store_true", help="also Wolf et al. (1985) per coordinate, as the paper")
     cli.add_scan_arguments(p.add_argument_group("scan (Fig. 5)"), default=None, example="40,58,120")
-    cli.add_model_arguments(p)
+    cli.add_model_arguments(p, early_exit=True)
     cli.option(p, "--out", cli.Text("a folder"), default=str(DEFAULT_OUT), help=f"output folder (default {DEFAULT_OUT})")
     return p
 
@@ -110,8 +111,8 @@ def scan(args, argv, params, road, transient, duration, steps_per_period, thread
     bar = cli.progress(nt + n, f"lyapunov {args.param}", "period")
     try:
         res = lambda1_many(ps, rs, transient=nt, periods=n, kinematics=args.kinematics,
-                           steps_per_period=steps_per_period, threads=threads, d0=d0,
-                           n_segments=segments, keep=keep, progress=lambda k: bar.update(1),
+                           steps_per_period=steps_per_period, threads=threads, d0=d0, n_segments=segments,
+                           keep=keep, early_exit=args.early_exit, progress=lambda k: bar.update(1),
                            model_path=args.model)
     finally:
         bar.close()
@@ -126,11 +127,12 @@ def scan(args, argv, params, road, transient, duration, steps_per_period, thread
                            steps_per_period=spp, params=params.asdict(), road=road.asdict(),
                            units={"lambda1": "1/s (nats/s)", "lambda1_bits": "bits/s",
                                   args.param: PARAM_UNITS.get(args.param, "SI")},
-                           wall_s=round(time.perf_counter() - t0, 3),
+                           wall_s=round(time.perf_counter() - t0, 3), early_exit=settle.metadata(args.early_exit),
                            failed={float(v): r for v, r in zip(values, res.reason) if r})
     output.save_npz(out / f"{stem}.npz", meta, values=values, lambda1=res.lambda1, lambda1_err=res.stderr,
                     lambda1_bits=res.lambda1_bits, lambda1_err_bits=res.stderr_bits, label=labels, period=period,
-                    diverged=~res.ok, strobe=res.states, param=np.array(args.param))
+                    diverged=~res.ok, strobe=res.states, param=np.array(args.param),
+                    stopped=np.where(res.settled_at > 0, res.settled_at, nt + n))
     output.save_figure(figures.lyapunov_scan(values, res.lambda1, res.stderr, labels, res.states[:, :, 0],
                                              args.param, meta), out / f"{stem}.png", meta)
     for v, r in zip(values, res.reason):

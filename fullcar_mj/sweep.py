@@ -20,6 +20,7 @@ import numpy as np
 from .engine.stepped_sine import (CHECKPOINT_FILE, DIRECTIONS, MIN_STROBE, PERIOD_RTOL, RECORD_BLOCK,
                                   REGION_MIN_STEPS, Checkpoint, StopSweep, SweepSettings, run_sweep)
 from .jobs import cli, figures, output, paper, sweep_tables
+from .engine import settle
 from .model import COORDINATES, UNITS, ParameterError
 
 DEFAULT_OUT = Path("results/sweep")
@@ -52,7 +53,7 @@ def build_parser() -> cli.ArgumentParser:
     s.add_argument("--resume", action="store_true", help="continue the interrupted sweep in --out")
     # --stop-after N: a debugging aid (stop after N dwells with a checkpoint; the tests of --resume)
     cli.option(s, "--stop-after", cli.Int(0), default=None, help=argparse.SUPPRESS)
-    cli.add_model_arguments(p, skip_road=("f",), steps_per_period=False)
+    cli.add_model_arguments(p, skip_road=("f",), steps_per_period=False, early_exit=True)
     cli.option(p, "--out", cli.Text("a folder"), default=str(DEFAULT_OUT), help=f"output folder (default {DEFAULT_OUT})")
     return p
 
@@ -66,7 +67,7 @@ def settings_from_args(args) -> SweepSettings:
     vals = {k: preset[k] if getattr(args, k) is None else getattr(args, k) for k in ("fmin", "fmax", "df", "dwell", "dt")}
     try:
         return SweepSettings(**vals, params=params, road=road, kinematics=args.kinematics, model=args.model,
-                             settle=args.settle)
+                             settle=args.settle, early_exit=args.early_exit)
     except ParameterError as e:  # name the options: fmin -> --fmin, fmin/fmax -> --fmin/--fmax
         raise ParameterError("/".join(f"--{x}" for x in e.name.split("/")), e.value, e.allowed, e.detail) from None
 
@@ -135,7 +136,8 @@ def main(argv: list[str] | None = None) -> int:
                                           "held for `settle` unrecorded dwells", checkpoint_every=every,
                             regions="analysis.frequency_response.find_regions on the strobe period, "
                                     f"min_steps {REGION_MIN_STEPS}",
-                            jumps="analysis.frequency_response.find_jumps, defaults"))
+                            jumps="analysis.frequency_response.find_jumps, defaults"),
+                early_exit=settle.metadata(settings.early_exit))
 
     def meta_of(res, complete):
         return output.metadata(command=command, **base, complete=complete, done=res.done, n_steps=res.n,

@@ -19,6 +19,7 @@ from ..model import (DivergenceError, ParameterError, Params, Road, describe, in
                      public_from_qpos, qpos_from_public, timestep_for)
 from . import callback
 from .batch import batch_of, broadcast_runs, diverged, warning_counts
+from .settle import SettleWatch
 
 _TIME = mujoco.mjtState.mjSTATE_TIME
 _BLOCK_STEPS = 20_000  # rollout block: bounds memory of long runs
@@ -120,7 +121,10 @@ class StrobeResult:
     """Stroboscopic samples (t_k = k/f) of many runs: q, qdot (n, keep, 7) in public order, t (n, keep).
 
     ok[i] is False for a run that diverged (its samples are NaN from then on); reason[i] says why
-    and with which values (empty when ok).
+    and with which values (empty when ok). Early exit (engine.settle): stopped[i] is the number of
+    periods run simulated (`periods` if it ran to the end); a run stopped on a stable orbit of
+    period orbit_period[i] (0: not stopped) has its later strobe points filled by that orbit, its
+    Floquet multipliers (n, 14, NaN if not stopped, sorted by modulus) and lambda1 = ln|mu|max/(kT).
     """
 
     q: np.ndarray
@@ -128,18 +132,24 @@ class StrobeResult:
     t: np.ndarray
     ok: np.ndarray
     reason: tuple
+    stopped: np.ndarray
+    orbit_period: np.ndarray
+    multipliers: np.ndarray
+    lambda1: np.ndarray
 
 
 def strobe(params: Sequence[Params] | Params, roads: Sequence[Road] | Road, *, periods: int = 300,
            keep: int = 100, q0=None, qdot0=None, kinematics: str | Sequence[str] = "paper",
-           steps_per_period: int | None = None, threads: int = 0,
+           steps_per_period: int | None = None, threads: int = 0, early_exit: bool = True,
            progress: Callable[[int], None] | None = None, model_path=None) -> StrobeResult:
     """Run n simulations in one mujoco.batch (on `threads` threads, 0 = all cores) for `periods`
     forcing periods each and keep the stroboscopic states of the last `keep` periods.
 
     params/roads/kinematics are one value for all runs or one per run; each run gets its own model
     values through expanded fields. q0/qdot0: (7,) or (n, 7) start states at t = 0 (default rest).
-    progress(k) is called after each forcing period with k periods done (so the total is `periods`).
+    early_exit: stop a run that settled on a stable periodic orbit and fill its remaining strobe
+    points from the orbit (engine.settle; False simulates every period). progress(k) is called
+    after each forcing period with k periods done (so the total is `periods`).
     """
     ps, rs, ks = broadcast_runs(params, roads, kinematics)
     n = len(ps)
@@ -155,11 +165,17 @@ def strobe(params: Sequence[Params] | Params, roads: Sequence[Road] | Road, *, p
     qpos, qvel, time = b.bind("qpos"), b.bind("qvel"), b.bind("time")
     qpos[:], qvel[:] = _qpos_qvel(initial_state(q0, qdot0, n), n)
     time[:] = 0.0
+    watch = SettleWatch(ps, rs, kinematics=ks[0], steps_per_period=steps_per_period, threads=threads,
+                        model_path=model_path) if early_exit and len(set(ks)) == 1 else None
 
     q_out = np.full((n, keep, 7), np.nan)
     v_out = np.full((n, keep, 7), np.nan)
     t_out = np.full((n, keep), np.nan)
     reasons = [""] * n
+    stopped = np.full(n, periods, np.int64)
+    orbit_period = np.zeros(n, np.int64)
+    multipliers = np.full((n, 14), np.nan, complex)
+    lam = np.full(n, np.nan)
     active = np.arange(n)
     with callback.installed():
         for period in range(periods):
@@ -177,7 +193,18 @@ def strobe(params: Sequence[Params] | Params, roads: Sequence[Road] | Road, *, p
                 q_out[active, j] = qpos[active]
                 v_out[active, j] = qvel[active]
                 t_out[active, j] = time[active]
+            if watch is not None and active.size and period + 1 < periods:
+                X = np.concatenate([public_from_qpos(qpos[active]), public_from_qpos(qvel[active])], axis=1)
+                for s in watch.push(active, X, time[active], max(1, -j), periods - period - 1):
+                    i = s.index
+                    for jj in range(max(j + 1, 0), keep):  # slot jj is jj - j periods after this one
+                        x = s.orbit[(jj - j) % s.period]
+                        q_out[i, jj], v_out[i, jj] = qpos_from_public(x[:7]), qpos_from_public(x[7:])
+                        t_out[i, jj] = time[i] + (jj - j) * spp * dts[i]
+                    stopped[i], orbit_period[i], multipliers[i], lam[i] = period + 1, s.period, s.multipliers, s.lambda1
+                    active = active[active != i]
             if progress is not None:
                 progress(period + 1)
     return StrobeResult(q=public_from_qpos(q_out), qdot=public_from_qpos(v_out), t=t_out,
-                        ok=np.array([not r for r in reasons]), reason=tuple(reasons))
+                        ok=np.array([not r for r in reasons]), reason=tuple(reasons), stopped=stopped,
+                        orbit_period=orbit_period, multipliers=multipliers, lambda1=lam)

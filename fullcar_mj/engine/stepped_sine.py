@@ -31,6 +31,7 @@ from ..model import (MAX_OMEGA_DT, MIN_STEPS_PER_PERIOD, MODEL_PATH, COORDINATES
 from ..model.mjcf import numeric_address
 from . import callback
 from .batch import diverged, warning_counts
+from .settle import SettleWatch
 
 DIRECTIONS = ("up", "down")
 #: stroboscopic points a dwell's second half must hold for a spread and a period (period 2 needs 4)
@@ -43,6 +44,13 @@ MAX_PERIOD = 8
 REGION_MIN_STEPS = 2
 #: a dwell's second half is recorded in blocks of at most this many steps (bounded memory)
 RECORD_BLOCK = 50_000
+#: with early exit, a dwell is stepped in blocks of this many periods of its slower direction
+SETTLE_BLOCK_PERIODS = 4
+#: a dwell stops early when its deviation from the orbit, propagated to the strobe instants of its
+#: second half, is below this fraction of each coordinate's scale (a dwell's own transient after a
+#: frequency step decays too slowly to reach engine.settle.RTOL within a dwell; the amplitudes then
+#: agree to about 1e-10 relative, docs/early-exit.md)
+EARLY_EXIT_RTOL = 1e-6
 #: MuJoCo counts the steps of one batch call in a C int
 MAX_DWELL_STEPS = 2**31 - 1
 CHECKPOINT_FORMAT = 1
@@ -70,6 +78,7 @@ class SweepSettings:
     kinematics: str = "paper"
     model: str | None = None
     settle: int = 1  #: unrecorded dwells at each sweep's first frequency, from rest
+    early_exit: bool = True  #: a dwell that settled on a stable orbit stops being stepped (engine.settle)
 
     def __post_init__(self):
         vals = {}
@@ -142,7 +151,7 @@ class SweepSettings:
         return self.nstep // nper - first // nper
 
     def asdict(self) -> dict:
-        d = {k: getattr(self, k) for k in ("fmin", "fmax", "df", "dwell", "dt", "settle", "kinematics")}
+        d = {k: getattr(self, k) for k in ("fmin", "fmax", "df", "dwell", "dt", "settle", "kinematics", "early_exit")}
         d["params"] = self.params.asdict()
         d["road"] = {k: v for k, v in self.road.asdict().items() if k != "f"}
         d["model"] = self.model
@@ -167,7 +176,8 @@ class SweepResult:
     spread (2, n, 7): max - min of the second half's stroboscopic points (NaN where the second half
     holds fewer than MIN_STROBE of them); period (2, n, 7): the strobe period of those points (1
     period-1, p >= 2 period-p, 0 not periodic, -1 not assessed). f, psi0, t_end, dt (2, n):
-    frequency, road phase at the dwell start (t = 0), MuJoCo time at its end, RK4 step. done:
+    frequency, road phase at the dwell start (t = 0), the time at its end, RK4 step; stopped (2, n):
+    the steps of the dwell simulated before early exit took over (all N when it did not). done:
     dwells finished.
     """
 
@@ -182,9 +192,10 @@ class SweepResult:
     t_end: np.ndarray
     dt: np.ndarray
     n_strobe: np.ndarray
+    stopped: np.ndarray
     done: int = 0
 
-    ARRAYS = ("f", "amp", "xmin", "xmax", "spread", "period", "psi0", "t_end", "dt", "n_strobe")
+    ARRAYS = ("f", "amp", "xmin", "xmax", "spread", "period", "psi0", "t_end", "dt", "n_strobe", "stopped")
 
     @classmethod
     def empty(cls, settings: SweepSettings) -> "SweepResult":
@@ -195,7 +206,7 @@ class SweepResult:
         return cls(settings=settings, f=f, amp=nan7(), xmin=nan7(), xmax=nan7(), spread=nan7(),
                    period=np.full((2, n, 7), -1, np.int64), psi0=np.full((2, n), np.nan),
                    t_end=np.full((2, n), np.nan), dt=settings.timesteps(f),
-                   n_strobe=settings.strobe_counts(f), done=0)
+                   n_strobe=settings.strobe_counts(f), stopped=np.zeros((2, n), np.int64), done=0)
 
     @property
     def n(self) -> int:
@@ -357,7 +368,7 @@ def run_sweep(settings: SweepSettings, *, threads: int = 2, resume: Checkpoint |
     res, psi = ck.result, ck.psi.copy()  # psi: the road phases now
     n, N = res.n, s.nstep
     first = N - s.half
-    time_ = b.bind("time")
+    time_, qpos_, qvel_ = b.bind("time"), b.bind("qpos"), b.bind("qvel")
     # The last finished dwell boundary as one tuple (state, road phases, dwells done, settled),
     # replaced in a single assignment, so that an interrupt at any instant checkpoints a
     # consistent boundary; the result rows past `done` are simply recomputed on resuming.
@@ -373,7 +384,10 @@ def run_sweep(settings: SweepSettings, *, threads: int = 2, resume: Checkpoint |
 
     def dwell(fk, dtk, k):
         """One dwell of both simulations at frequencies fk from t = 0 with road phases psi; record
-        its features in row k (None: a settling dwell), advance psi to the phase reached."""
+        its features in row k (None: a settling dwell), advance psi to the phase reached. With
+        early exit a direction whose strobe points settle on a stable orbit (engine.settle) stops
+        being stepped: the rest of its dwell is one turn of the orbit plus the remainder that
+        brings it to the dwell's end phase, stepped from the orbit's state."""
         for d in range(2):
             numeric[d, slot_f] = fk[d]
             numeric[d, slot_psi0] = psi[d]
@@ -381,37 +395,74 @@ def run_sweep(settings: SweepSettings, *, threads: int = 2, resume: Checkpoint |
         b.set_const()
         time_[:] = 0.0
         before = warning_counts(b)
-        b.step(nstep=first)
-        if progress is not None:
-            progress(2 * first)
-        # record the second half in blocks; rec[i] is the state after step `step0 + 1 + i`, and the
-        # strobe instants are the multiples of each direction's steps per period
-        feats = [DwellFeatures(), DwellFeatures()]
         nper = s.steps_per_period(fk)
-        finite = True
-        for step0 in range(first, N, RECORD_BLOCK):
-            m = min(RECORD_BLOCK, N - step0)
-            rec = b.rollout(m, record=("qpos",))["qpos"]
-            finite &= bool(np.all(np.isfinite(rec)))
+        feats = [DwellFeatures(), DwellFeatures()]
+        watch = [SettleWatch([s.params], [s.road.replace(f=float(fk[d]), psi0=float(psi[d]))],
+                             kinematics=s.kinematics, steps_per_period=int(nper[d]), threads=threads, model_path=s.model,
+                             max_period=MAX_PERIOD, rtol=EARLY_EXIT_RTOL) for d in range(2)] if s.early_exit else None
+        settled = [None, None]  # (step of the stop, Settled)
+        block = min(RECORD_BLOCK, int(nper.max()) * SETTLE_BLOCK_PERIODS) if s.early_exit else RECORD_BLOCK
+        expect = N * dtk  # the clock each simulation must show at the end
+        finite, steps, running = True, 0, [0, 1]
+        while running and steps < N and finite:
+            m = min(block, N - steps)
+            rec = b.rollout(m, record=("qpos", "qvel"), ids=running)
+            finite = bool(np.all(np.isfinite(rec["qpos"])) and np.all(np.isfinite(rec["qvel"])))
             if progress is not None:
-                progress(2 * m)
+                progress(len(running) * m)
+            idx = np.arange(steps + 1, steps + m + 1)  # rec row i is the state after step idx[i]
+            for r, d in enumerate(running):
+                q = public_from_qpos(rec["qpos"][r])
+                upto = m
+                if watch is not None and finite:
+                    v = public_from_qpos(rec["qvel"][r])
+                    for j in np.flatnonzero(idx % nper[d] == 0):
+                        left = (N - idx[j]) // nper[d]
+                        kept_from = max(1, -(-(first - idx[j]) // nper[d])) if k is not None else max(1, left)
+                        found = watch[d].push([0], np.concatenate([q[j], v[j]])[None], [idx[j] * dtk[d]],
+                                              kept_from, left)
+                        if found:
+                            settled[d], upto = (int(idx[j]), found[0]), j + 1
+                            break
+                sel = np.flatnonzero(idx[:upto] > first)
+                if k is not None and finite and sel.size:
+                    feats[d].add(q[sel], np.flatnonzero(idx[sel] % nper[d] == 0))
+            steps += m
+            running = [d for d in running if settled[d] is None]
+        for d in range(2):
+            if settled[d] is None or not finite:
+                continue
+            stop, st = settled[d]
+            turn, rest = st.period * int(nper[d]), N - stop
+            L = min(rest, turn + rest % turn)  # the state L steps after the stop is the state at the end
+            x = st.orbit[0]
+            qpos_[d], qvel_[d], time_[d] = qpos_from_public(x[:7]), qpos_from_public(x[7:]), stop * dtk[d]
+            q = public_from_qpos(b.rollout(L, record=("qpos",), ids=[d])["qpos"][0])
+            finite = bool(np.all(np.isfinite(q)))
+            expect[d] = (stop + L) * dtk[d]
+            if progress is not None:
+                progress(rest)
             if k is not None and finite:
-                for d in range(2):
-                    idx = np.arange(step0 + 1, step0 + m + 1)
-                    feats[d].add(public_from_qpos(rec[d]), np.flatnonzero(idx % nper[d] == 0))
-        bad = diverged(b, before, t_end=N * dtk, timestep=dtk) | (not finite)
+                # offsets o = 1 .. rest after the stop in the second half; with L < rest the orbit's
+                # state at o is record row (o - 1) mod turn
+                o = np.arange(max(1, first - stop + 1), rest + 1)
+                rows = (o - 1) % turn if L < rest else o - 1
+                feats[d].add(q[rows], np.flatnonzero((stop + o) % nper[d] == 0))
+        bad = diverged(b, before, t_end=expect, timestep=dtk) | (not finite)
         if bad.any():
             d = int(np.argmax(bad))
             values = describe(s.params, s.road, direction=DIRECTIONS[d], f=float(fk[d]))
             raise DivergenceError(
                 f"the {DIRECTIONS[d]} sweep diverged in its dwell at f = {fk[d]:g} Hz (MuJoCo "
                 f"bad-state warning, non-finite state or a stopped clock) with {values}", values=values)
-        t_end = time_.copy()
+        # a direction that stopped early ends its dwell at N steps all the same
+        t_end = np.array([time_[d] if settled[d] is None else N * dtk[d] for d in range(2)])
         for d in range(2):
             if k is not None:
                 res.amp[d, k], res.xmin[d, k], res.xmax[d, k], res.spread[d, k], res.period[d, k] = feats[d].result()
                 res.psi0[d, k] = psi[d]
                 res.t_end[d, k] = t_end[d]
+                res.stopped[d, k] = settled[d][0] if settled[d] is not None else N
             # the phase the road reached, as the callback computes it: omega t + psi0
             psi[d] = math.fmod(2 * math.pi * fk[d] * t_end[d] + psi[d], 2 * math.pi)
 

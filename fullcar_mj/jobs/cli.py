@@ -235,7 +235,7 @@ def add_road_arguments(g, *, skip: tuple = ()) -> None:
 
 
 def add_model_arguments(p: argparse.ArgumentParser, *, road: bool = True, skip_road: tuple = (),
-                        steps_per_period: bool = True) -> None:
+                        steps_per_period: bool = True, early_exit: bool = False) -> None:
     g = p.add_argument_group("road and vehicle (defaults: the paper's, from models/fullcar.xml)")
     if road:
         add_road_arguments(g, skip=skip_road)
@@ -250,6 +250,10 @@ def add_model_arguments(p: argparse.ArgumentParser, *, road: bool = True, skip_r
         option(n, "--steps-per-period", Int(1, MAX_STEPS_PER_PERIOD), default=None,
                help=f"RK4 steps per forcing period (default {DEFAULT_STEPS_PER_PERIOD})")
     option(n, "--threads", Int(0, MAX_THREADS), default=0, help="threads for batches (0: all cores)")
+    if early_exit:
+        n.add_argument("--no-early-exit", dest="early_exit", action="store_false",
+                       help="simulate every period even of runs that settled on a stable periodic orbit (by "
+                            "default they stop and their rest is filled from the orbit: docs/early-exit.md)")
     n.add_argument("--force", action="store_true", help="run even when the estimated memory or disk use is "
                    "above what is available (see the error that names the estimate)")
 

@@ -17,6 +17,7 @@ from analysis.exponents import lyapunov, lyapunov_many, lyapunovspectrum
 from analysis.validate import integer, number
 
 from ..engine import FD_EPS, LockstepPeriodMaps, MujocoTangent, period_map
+from ..engine.settle import SettleWatch
 from ..model import ParameterError, Params, Road, describe, initial_state
 from ..reference import OdeTangent
 
@@ -83,22 +84,32 @@ def spectrum(params: Params | None = None, road: Road | None = None, *, transien
 def lambda1_many(params: Sequence[Params] | Params, roads: Sequence[Road] | Road, *, transient: int = 640,
                  periods: int = 4800, q0=None, qdot0=None, t0=0.0, kinematics: str = "paper",
                  steps_per_period: int | None = None, threads: int = 0, d0: float = 1e-8,
-                 n_segments: int = 10, keep: int = 0, progress: Callable[[int], None] | None = None,
-                 model_path=None):
+                 n_segments: int = 10, keep: int = 0, early_exit: bool = False,
+                 progress: Callable[[int], None] | None = None, model_path=None):
     """λ1 of many parameter points at once: two MuJoCo simulations per point in one batch, all
     advanced one forcing period per batch call (analysis.exponents.lyapunov_many on
     engine.LockstepPeriodMaps). Lengths are in forcing periods; q0/qdot0: (7,) or (n, 7) start
     states at time t0 (scalar or (n,)). A point that diverges gets NaN and a reason naming its
-    parameters; the others go on. Returns analysis.exponents.ManyLyapunovResult (states: the
-    reference trajectory's last `keep` strobe states, (n, keep, 14)).
+    parameters; the others go on. early_exit: a point whose reference trajectory settles on a
+    stable periodic orbit stops there with lambda1 = ln|mu|max / (k T) from its Floquet multipliers
+    (engine.settle). Returns analysis.exponents.ManyLyapunovResult (states: the reference
+    trajectory's last `keep` strobe states, (n, keep, 14)).
     """
     maps = LockstepPeriodMaps(params, roads, copies=2, t0=t0, kinematics=kinematics,
                               steps_per_period=steps_per_period, threads=threads, model_path=model_path)
     n = len(maps.params)
     x0 = np.concatenate([np.broadcast_to(np.zeros(7) if x is None else np.asarray(x, float), (n, 7))
                          for x in (q0, qdot0)], axis=1)
+    hook = None
+    if early_exit:
+        watch = SettleWatch(maps.params, maps.roads, kinematics=kinematics, steps_per_period=steps_per_period,
+                            threads=threads, model_path=model_path)
+
+        def hook(it, ids, X, kept_from, left):
+            t = maps.t0[ids] + it * maps.periods[ids]
+            return {s.index: (s.lambda1, s.orbit) for s in watch.push(ids, X, t, kept_from, left)}
     res = lyapunov_many(maps, x0, maps.periods, periods, d0=d0, transient=transient, n_segments=n_segments,
-                        keep=keep, progress=progress)
+                        keep=keep, progress=progress, settle=hook)
     reasons = list(res.reason)
     for i in np.flatnonzero(maps.diverged_at):
         k = int(maps.diverged_at[i])

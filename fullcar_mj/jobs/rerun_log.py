@@ -275,7 +275,7 @@ def _log_cloud(rec, root: str, name: str, xy: np.ndarray, color) -> None:
     # the transform sits on the points entity itself: a view's origin ignores its own transform
     rec.log(f"{root}/{name}/points", rr.Transform3D(translation=(-lo[0] / span[0], hi[1] / span[1], 0.0),
                                                     scale=(1.0 / span[0], -1.0 / span[1], 1.0)), static=True)
-    rec.log(f"{root}/{name}/points", rr.Points2D(xy, radii=rr.Radius.ui_points(1.0), colors=[color]),
+    rec.log(f"{root}/{name}/points", rr.Points2D(xy, radii=rr.Radius.ui_points(2.0), colors=[color]),
             static=True)
     xname, yname = _axis_names(root, name)
     grey = (110, 110, 110)
@@ -284,7 +284,7 @@ def _log_cloud(rec, root: str, name: str, xy: np.ndarray, color) -> None:
     # labels sit on invisible points; rerun centres a label under its point. Below the x axis: its
     # end values, then its name; left of the y axis: its end values; above it: its name.
     labels = [f"{lo[0]:.3g}", f"{hi[0]:.3g}", xname, f"{lo[1]:.3g}", f"{hi[1]:.3g}", yname]
-    at = [(0.0, 1.02), (1.0, 1.02), (0.5, 1.22), (-0.27, 0.91), (-0.27, -0.09), (0.3, -0.32)]
+    at = [(0.0, 1.02), (1.0, 1.02), (0.5, 1.22), (-0.3, 0.91), (-0.3, -0.09), (0.3, -0.32)]
     rec.log(f"{root}/{name}/axes/labels", rr.Points2D(at, radii=[0.0], colors=[grey], labels=labels,
                                                       show_labels=True), static=True)
 
@@ -316,9 +316,10 @@ def log_bifurcation(rec: rr.RecordingStream, values, q, param: str, *, root: str
 # ----------------------------------------------------------------------------- blueprints
 
 
-#: the scene is seen from the front left, 25 deg above the road: a three-quarter view of the whole
-#: car (body box, four wheels, road patches), looking at the middle of the car (body frame: x forward,
-#: y left, z up; see scene_geometry)
+#: the default eye of the 3-D view: from the front left (40 deg left of straight ahead, 24 deg above
+#: the road, 7.8 m from the target), a three-quarter view of the whole car: body box, four wheels and
+#: road patches (x forward, y left, z up; see scene_geometry). The rear right wheel shows through the
+#: translucent body. Orbital: dragging turns the car about the target.
 EYE_TARGET = (-0.15, 0.0, 0.55)
 EYE_POSITION = (5.31, 4.58, 3.72)
 
@@ -327,7 +328,7 @@ _WHOLE_RUN = [rrb.VisibleTimeRange(tl, start=rrb.TimeRangeBoundary.infinite(), e
               for tl in ("time", "sample")]
 
 #: the unit square of a point cloud (see _log_cloud) with room for the axis labels
-_CLOUD_BOUNDS = rrb.VisualBounds2D(x_range=[-0.54, 1.12], y_range=[-0.34, 1.44])
+_CLOUD_BOUNDS = rrb.VisualBounds2D(x_range=[-0.6, 1.12], y_range=[-0.34, 1.44])
 
 
 def _poincare_grid(root: str = POINCARE, what: str = "Poincare") -> rrb.Grid:
