@@ -23,19 +23,15 @@ from pathlib import Path
 
 import numpy as np
 
-from analysis.exponents import lyapunov, lyapunovspectrum, wolf
+from analysis.exponents import lyapunov, lyapunovspectrum
 
 from .engine import FD_EPS, period_map, simulate, tangent_map
 from .jobs import cli, figures, output, paper
 from .engine import settle
-from .jobs.exponents import label_values, lambda1_many
+from .jobs.exponents import WOLF_EVERY, label_values, lambda1_many, wolf_per_coordinate
 from .model import COORDINATES, PARAM_UNITS, UNITS, ParameterError, timestep_for
 
 DEFAULT_OUT = Path("results/lyapunov")
-#: Wolf settings (docs/lyapunov.md): the series is sampled every WOLF_EVERY RK4 steps (16 samples per
-#: period at the default 128 steps), embedded in WOLF_DIM dimensions with delay T/4, and evolved for
-#: one forcing period between replacements
-WOLF_EVERY, WOLF_DIM = 8, 6
 
 
 def build_parser() -> cli.ArgumentParser:
@@ -62,29 +58,6 @@ def _counted(fn, bar):
         bar.update(1)
         return out
     return wrapped
-
-
-def wolf_per_coordinate(params, road, args, transient, duration, steps_per_period, bar) -> tuple[dict, dict]:
-    """Wolf's estimate from each coordinate's time series over [transient, transient + duration]."""
-    tr = simulate(params, road, duration=transient + duration, kinematics=args.kinematics,
-                  steps_per_period=steps_per_period, record_every=WOLF_EVERY, model_path=args.model)
-    sel = tr.t >= transient - 1e-9
-    dt = WOLF_EVERY * tr.timestep
-    per = max(1, int(round(road.period / dt)))
-    settings = dict(sample_dt_s=dt, dim=WOLF_DIM, tau_samples=max(1, per // 4), evolve_samples=per,
-                    window_s=[transient, transient + duration], samples=int(sel.sum()),
-                    max_scale="0.1 x peak-to-peak", min_scale="1e-3 x peak-to-peak", max_angle_rad=0.3)
-    out = {}
-    for j, name in enumerate(COORDINATES):
-        try:
-            w = wolf(tr.q[sel, j], dt, dim=WOLF_DIM, tau=settings["tau_samples"], evolve=per)
-            out[name] = dict(lambda1_bits=w.lambda1_bits, stderr_bits=w.stderr_bits, lambda1=w.lambda1,
-                             stderr=w.stderr, paper_bits=paper.WOLF_BITS[name], reason=w.reason)
-        except ValueError as e:  # e.g. a constant signal (a coordinate that is not excited)
-            out[name] = dict(lambda1_bits=None, stderr_bits=None, lambda1=None, stderr=None,
-                             paper_bits=paper.WOLF_BITS[name], reason=str(e))
-        bar.update(1)
-    return out, settings
 
 
 def scan(args, argv, params, road, transient, duration, steps_per_period, threads, d0, segments, out):
@@ -187,8 +160,10 @@ def main(argv: list[str] | None = None) -> int:
         tw = time.perf_counter()
         bar = cli.progress(7, "Wolf per coordinate", "signal")
         try:
-            result["wolf"], result["wolf_settings"] = wolf_per_coordinate(params, road, args, nt * road.period,
-                                                                          n * road.period, steps_per_period, bar)
+            tr = simulate(params, road, duration=(nt + n) * road.period, kinematics=args.kinematics,
+                          steps_per_period=steps_per_period, record_every=WOLF_EVERY, model_path=args.model)
+            result["wolf"], result["wolf_settings"] = wolf_per_coordinate(tr.t, tr.q, road.period, nt * road.period,
+                                                                          progress=bar.update)
         finally:
             bar.close()
         result["wall_s"]["wolf"] = round(time.perf_counter() - tw, 3)

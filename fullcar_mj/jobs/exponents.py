@@ -13,13 +13,19 @@ from typing import Callable, Sequence
 import numpy as np
 
 from analysis.classify import classify
-from analysis.exponents import lyapunov, lyapunov_many, lyapunovspectrum
+from analysis.exponents import lyapunov, lyapunov_many, lyapunovspectrum, wolf
 from analysis.validate import integer, number
 
 from ..engine import FD_EPS, LockstepPeriodMaps, MujocoTangent, period_map
 from ..engine.settle import SettleWatch
-from ..model import ParameterError, Params, Road, describe, initial_state
+from ..model import COORDINATES, ParameterError, Params, Road, describe, initial_state
 from ..reference import OdeTangent
+from . import paper
+
+#: Wolf settings (docs/lyapunov.md): the series is sampled every WOLF_EVERY RK4 steps (16 samples per
+#: period at the default 128 steps), embedded in WOLF_DIM dimensions with delay T/4, and evolved for
+#: one forcing period between replacements
+WOLF_EVERY, WOLF_DIM = 8, 6
 
 
 def _lengths(road: Road, transient, duration, n_segments) -> tuple[int, int]:
@@ -130,3 +136,29 @@ def label_values(points: np.ndarray, lambda1: np.ndarray, stderr: np.ndarray, fa
         labels.append(c.label)
         period[i] = c.period or 0
     return np.array(labels), period
+
+
+def wolf_per_coordinate(t, q, period: float, start: float, *, progress: Callable[[int], None] | None = None
+                        ) -> tuple[dict, dict]:
+    """Wolf et al.'s estimate from each coordinate's time series q (N, 7) sampled uniformly at t
+    (N,), over t >= start, next to the paper's value (WOLF_DIM dimensions, delay a quarter of the
+    forcing period, evolution one period; docs/lyapunov.md). Returns (per coordinate, settings)."""
+    t, q = np.asarray(t, float), np.asarray(q, float)
+    sel = t >= start - 1e-9
+    dt = float(np.median(np.diff(t)))
+    per = max(1, int(round(period / dt)))
+    settings = dict(sample_dt_s=dt, dim=WOLF_DIM, tau_samples=max(1, per // 4), evolve_samples=per,
+                    window_s=[float(t[sel][0]), float(t[-1])], samples=int(sel.sum()),
+                    max_scale="0.1 x peak-to-peak", min_scale="1e-3 x peak-to-peak", max_angle_rad=0.3)
+    out = {}
+    for j, name in enumerate(COORDINATES):
+        try:
+            w = wolf(q[sel, j], dt, dim=WOLF_DIM, tau=settings["tau_samples"], evolve=per)
+            out[name] = dict(lambda1_bits=w.lambda1_bits, stderr_bits=w.stderr_bits, lambda1=w.lambda1,
+                             stderr=w.stderr, paper_bits=paper.WOLF_BITS[name], reason=w.reason)
+        except ValueError as e:  # e.g. a constant signal (a coordinate that is not excited)
+            out[name] = dict(lambda1_bits=None, stderr_bits=None, lambda1=None, stderr=None,
+                             paper_bits=paper.WOLF_BITS[name], reason=str(e))
+        if progress is not None:
+            progress(1)
+    return out, settings
