@@ -27,9 +27,10 @@ PROPERTY = "fullcar_mj"
 _PROPERTY_PATH = f"/__properties/{PROPERTY}"
 #: entity roots: the exact state, the 3-D scene, point clouds, the metadata document
 STATE, WORLD, POINCARE, BIFURCATION, META = "/state", "/world", "/poincare", "/bifurcation", "/meta"
+BRANCHES = "/branches"   # continued periodic orbits: <coord>/points (stable), <coord>/unstable, <coord>/special
 
-__all__ = ["MARKER", "PROPERTY", "RecordedTrajectory", "load_trajectory", "load_points", "read_chunks",
-           "read_entities", "read_meta"]
+__all__ = ["MARKER", "PROPERTY", "RecordedTrajectory", "iter_batches", "load_trajectory", "load_points",
+           "read_chunks", "read_entities", "read_meta"]
 
 
 @dataclass(frozen=True)
@@ -46,21 +47,58 @@ class RecordedTrajectory:
         return np.concatenate([self.q, self.qdot], axis=1)
 
 
-def read_chunks(path) -> list:
-    """All chunks of the recording in `path` (errors name the file)."""
+def _open_stream(path, content=None):
+    """The recording's chunk stream (only the entities matching `content`, rerun entity path filters),
+    with its errors reduced to one line naming the file."""
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"{path}: no such recording file")
-    try:
-        from rerun.chunk import RrdReader
+    from rerun.chunk import RrdReader  # rerun is imported only when a file is read
 
-        with warnings.catch_warnings():  # a file without footer (truncated, or old) is still scanned
+    stream = RrdReader(str(path)).stream()
+    return stream if content is None else stream.filter(content=content)
+
+
+def _unreadable(path, e) -> ValueError:
+    first = (str(e).strip().splitlines() or [type(e).__name__])[0]
+    return ValueError(f"{path}: not a readable rerun recording ({first[:200]})")
+
+
+def iter_batches(path, content=None):
+    """The record batches of the recording in `path`, one chunk at a time (bounded memory), as
+    (entity_path, pyarrow.RecordBatch); `content`: rerun entity path filters (e.g. ["/state/**"]).
+    A missing file raises FileNotFoundError, an unreadable one ValueError, each naming the file."""
+    with warnings.catch_warnings():  # a file without footer (truncated, or old) is still scanned
+        warnings.filterwarnings("ignore", message=".*no footer.*")
+        try:
+            it = iter(_open_stream(path, content))
+        except FileNotFoundError:
+            raise
+        except Exception as e:  # rerun raises various errors for garbage; reduce them to one line
+            raise _unreadable(path, e) from None
+        while True:
+            try:
+                ch = next(it)
+            except StopIteration:
+                return
+            except Exception as e:
+                raise _unreadable(path, e) from None
+            b = ch.to_record_batch()
+            yield (b.schema.metadata or {}).get(b"rerun:entity_path", b"").decode(), b
+
+
+def read_chunks(path, content=None) -> list:
+    """All chunks of the recording in `path` (errors name the file); `content` as in iter_batches."""
+    path = Path(path)
+    try:
+        with warnings.catch_warnings():
             warnings.filterwarnings("ignore", message=".*no footer.*")
-            chunks = list(RrdReader(str(path)).stream().to_chunks())
+            chunks = list(_open_stream(path, content).to_chunks())
+    except FileNotFoundError:
+        raise
     except Exception as e:  # rerun raises various errors for garbage; reduce them to one line
-        first = (str(e).strip().splitlines() or [type(e).__name__])[0]
-        raise ValueError(f"{path}: not a readable rerun recording ({first[:200]})") from None
-    if not chunks:
+        raise _unreadable(path, e) from None
+    if not chunks and content is None:
         raise ValueError(f"{path}: not a readable rerun recording (no data in it)")
     return chunks
 
@@ -85,9 +123,12 @@ def _first_string(batches, column):
 
 
 def read_meta(path, entities=None) -> dict:
-    """The metadata dict stored by the project; ValueError if the file lacks the project marker."""
-    entities = read_entities(path) if entities is None else entities
-    props = entities.get(_PROPERTY_PATH, [])
+    """The metadata dict stored by the project; ValueError if the file lacks the project marker.
+    Without `entities` only the recording property is read (fast on large files)."""
+    if entities is None:
+        props = [b for ent, b in iter_batches(path, [_PROPERTY_PATH]) if ent == _PROPERTY_PATH]
+    else:
+        props = entities.get(_PROPERTY_PATH, [])
     marker = _first_string(props, "marker")
     if marker != MARKER:
         found = f"marker {marker!r}" if marker else "no fullcar_mj marker"
@@ -110,41 +151,60 @@ def _children(entities, root: str) -> list[str]:
     return out
 
 
-def _scalar_series(path, entities, ent) -> tuple[np.ndarray, np.ndarray]:
+def _scalar_values(path, ent, b):
+    """(sample, values) of one batch of a single-scalar entity, or None for its static rows."""
+    if "Scalars:scalars" not in b.schema.names or "sample" not in b.schema.names:
+        return None
+    col = b.column("Scalars:scalars")
+    lens = np.diff(col.offsets.to_numpy())
+    if np.any(lens != 1):
+        raise ValueError(f"{path}: {ent} holds {lens.max()} scalars per row, expected 1")
+    # copies: a view would keep the whole record batch (row ids, timelines) alive
+    return (np.array(b.column("sample").to_numpy(zero_copy_only=False), np.int64),
+            np.array(col.flatten().to_numpy(zero_copy_only=False), np.float64))
+
+
+def _series(path, parts, ent) -> tuple[np.ndarray, np.ndarray]:
     """(sample, values) of a single-scalar entity, sorted by sample."""
-    batches = [b for b in entities.get(ent, []) if "Scalars:scalars" in b.schema.names and "sample" in b.schema.names]
-    if not batches:
+    if not parts.get(ent):
         raise ValueError(f"{path}: fullcar_mj recording without the exact-state column {ent}")
-    samples, values = [], []
-    for b in batches:
-        s = b.column("sample").to_numpy(zero_copy_only=False)
-        col = b.column("Scalars:scalars")
-        lens = np.diff(col.offsets.to_numpy())
-        if np.any(lens != 1):
-            raise ValueError(f"{path}: {ent} holds {lens.max()} scalars per row, expected 1")
-        samples.append(np.asarray(s, np.int64))
-        values.append(col.values.to_numpy(zero_copy_only=False).astype(np.float64, copy=False))
-    s, v = np.concatenate(samples), np.concatenate(values)
+    s = np.concatenate([p[0] for p in parts[ent]])
+    v = np.concatenate([p[1] for p in parts[ent]])
+    if np.all(np.diff(s) > 0):
+        return s, v
     order = np.argsort(s, kind="stable")
     return s[order], v[order]
 
 
 def load_trajectory(path) -> RecordedTrajectory:
-    """t, q, qdot, road (exact float64) and meta of a trajectory recording written by fullcar_mj."""
-    entities = read_entities(path)
-    meta = read_meta(path, entities)
-    sample, t = _scalar_series(path, entities, f"{STATE}/t")
-    if len(np.unique(sample)) != len(sample):
+    """t, q, qdot, road (exact float64) and meta of a trajectory recording written by fullcar_mj.
+
+    Reads only the exact state (/state) and the recording property, one chunk at a time, so the
+    memory it takes is about that of the arrays it returns (not of the 3-D scene in the file)."""
+    parts: dict = {}
+    props = []
+    for ent, b in iter_batches(path, [f"{STATE}/**", _PROPERTY_PATH]):
+        if ent == _PROPERTY_PATH:
+            props.append(b)
+        else:
+            got = _scalar_values(path, ent, b)
+            parts.setdefault(ent, [])
+            if got is not None:
+                parts[ent].append(got)
+    meta = read_meta(path, {_PROPERTY_PATH: props})
+    sample, t = _series(path, parts, f"{STATE}/t")
+    if np.any(np.diff(sample) == 0):  # sorted: a duplicate is next to its twin
         raise ValueError(f"{path}: duplicate samples in /state/t (several trajectories in one file?)")
 
     def column(ent):
-        s, v = _scalar_series(path, entities, ent)
+        s, v = _series(path, parts, ent)
         if not np.array_equal(s, sample):
             raise ValueError(f"{path}: {ent} is not aligned with /state/t ({len(s)} vs {len(sample)} samples)")
+        parts.pop(ent)  # free the pieces as soon as they are joined
         return v
 
-    coords = meta.get("state_order") or _children(entities, f"{STATE}/q")
-    corners = _children(entities, f"{STATE}/road")
+    coords = meta.get("state_order") or _children(parts, f"{STATE}/q")
+    corners = _children(parts, f"{STATE}/road")
     if not coords or not corners:
         raise ValueError(f"{path}: fullcar_mj recording without the exact state ({STATE}/q, {STATE}/road)")
     q = np.stack([column(f"{STATE}/q/{c}") for c in coords], axis=1)
@@ -154,7 +214,8 @@ def load_trajectory(path) -> RecordedTrajectory:
 
 
 def load_points(path, root: str = POINCARE) -> dict:
-    """{coord: (M, 2) float32 positions} of the point clouds under root (/poincare or /bifurcation)."""
+    """{coord: (M, 2) float32 positions} of the point clouds under root (/poincare, /bifurcation, or
+    /branches: its stable points)."""
     entities = read_entities(path)
     read_meta(path, entities)
     out = {}

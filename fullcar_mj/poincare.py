@@ -10,6 +10,11 @@ once per period (the strobe instants fall exactly on RK4 steps); no Python per s
 --section NAME[=LEVEL] takes a hyperplane section instead (q_NAME = LEVEL, or dq_NAME/dt = LEVEL
 with --section-of v, crossings in --direction) from the fully recorded trajectory, interpolated
 by analysis.sections.poincaresos.
+
+--from FILE.rrd takes the points from a recorded run instead of simulating (the same arrays as
+simulating it: python -m fullcar_mj.replay --rrd FILE --periods 10640 --record-every 128 holds
+Fig. 6; a hyperplane section needs every RK4 step). The road, the parameters, the kinematics and
+the sampling are the recording's; the options that set them are refused.
 """
 
 from __future__ import annotations
@@ -22,7 +27,7 @@ import numpy as np
 from analysis.sections import arrays, poincaresos
 
 from .engine import simulate
-from .jobs import cli, figures, output, rerun_log
+from .jobs import cli, figures, output, recorded, rerun_log
 from .model import COORDINATES, UNITS, ParameterError, timestep_for
 
 DEFAULT_OUT = Path("results/poincare")
@@ -43,6 +48,7 @@ def build_parser() -> cli.ArgumentParser:
                help="section on the position (x, default) or rate (v)")
     cli.option(s, "--direction", cli.Choice(("1", "+1", "-1", "0")), default="1",
                help="+1 (increasing), -1 (decreasing) or 0 (both); default +1")
+    recorded.add_argument(s, "the section points")
     cli.add_model_arguments(p)
     cli.option(p, "--out", cli.Text("a folder"), default=str(DEFAULT_OUT), help=f"output folder (default {DEFAULT_OUT})")
     rerun_log.add_arguments(p)
@@ -91,24 +97,33 @@ def stroboscopic_points(params, road, *, points, transient, kinematics, steps_pe
     return t, q, v, spp
 
 
-def hyperplane_points(params, road, section, *, points, transient, kinematics, steps_per_period, bar=None):
-    """(t, q, qdot) at the first `points` crossings of the hyperplane after the transient."""
+def hyperplane_points(params, road, section, *, points, transient, kinematics, steps_per_period, bar=None,
+                      source=None):
+    """(t, q, qdot) at the first `points` crossings of the hyperplane after the transient; with a
+    recording (`source`, jobs.recorded) its samples replace the simulation, chunk for chunk."""
     coord, level, direction, of = section
     dt = timestep_for(params, road, steps_per_period)
     spp = int(round(road.period / dt))
-    tr = simulate(params, road, periods=transient, kinematics=kinematics, steps_per_period=steps_per_period,
-                  record_every=spp)
+    q0 = qdot0 = None
+    t0 = 0.0
+    if source is None and transient > 0:
+        tr = simulate(params, road, periods=transient, kinematics=kinematics, steps_per_period=steps_per_period,
+                      record_every=spp)
+        q0, qdot0, t0 = tr.q[-1], tr.qdot[-1], tr.t[-1]
     if bar is not None:
         bar.update(transient)
-    q0, qdot0, t0 = tr.q[-1], tr.qdot[-1], tr.t[-1]
     got_t, got_q, got_v = [], [], []
     count, lo, hi = 0, np.inf, -np.inf
     max_periods = max(10 * points, 1000)
     used = 0
     while count < points and used < max_periods:
         n = min(_CHUNK, max_periods - used)
-        tr = simulate(params, road, periods=n, q0=q0, qdot0=qdot0, t0=t0, kinematics=kinematics,
-                      steps_per_period=steps_per_period)  # chunk starts at the previous end sample
+        if source is None:
+            tr = simulate(params, road, periods=n, q0=q0, qdot0=qdot0, t0=t0, kinematics=kinematics,
+                          steps_per_period=steps_per_period)  # chunk starts at the previous end sample
+        else:
+            tr = recorded.periods(source, transient + used, n, f"the forcing periods after --transient {transient} "
+                                  f"with {points} crossings (--points; {count} found up to period {transient + used})")
         used += n
         if bar is not None:
             bar.update(n)
@@ -133,24 +148,34 @@ OUTPUTS = ("poincare.npz", "poincare.png")
 
 @cli.job
 def main(argv: list[str] | None = None) -> int:
-    args, params, road, steps_per_period, _ = cli.parse_job(build_parser(), argv)
+    parser = build_parser()
+    args, params, road, steps_per_period, _ = cli.parse_job(parser, argv)
     points, transient = args.points, args.transient
     section = parse_section(args)
     cli.check_budget("--points", points, memory=3 * 8 * 15 * points, disk=8 * 15 * points, folder=args.out, force=args.force)
     rerun_log.check_target(args)
+    t0 = time.perf_counter()  # wall_s: reading the recording, or simulating
+    src = recorded.from_args(parser, argv, args)
+    kinematics = args.kinematics
+    if src is not None:  # the recording's road, parameters, kinematics and sampling
+        params, road, kinematics = src.params, src.road_spec, src.kinematics
+        steps_per_period = src.sampling.steps_per_period
+        if section is None:  # refused here, before the output folder is claimed
+            strobe = recorded.strobe_points(src, points, transient)
+        else:
+            recorded.periods(src, transient, 0, f"the end of --transient {transient}")
     out = output.claim(args.out, OUTPUTS)
 
-    t0 = time.perf_counter()
     total = transient + (points if section is None else max(10 * points, 1000))
     bar = cli.progress(total, "poincare", "periods")
     try:
-        kw = dict(points=points, transient=transient, kinematics=args.kinematics,
+        kw = dict(points=points, transient=transient, kinematics=kinematics,
                   steps_per_period=steps_per_period, bar=bar)
         if section is None:
-            t, q, qdot, spp = stroboscopic_points(params, road, **kw)
+            t, q, qdot, spp = strobe if src is not None else stroboscopic_points(params, road, **kw)
             desc = "stroboscopic t_k = k/f"
         else:
-            t, q, qdot, spp = hyperplane_points(params, road, section, **kw)
+            t, q, qdot, spp = hyperplane_points(params, road, section, source=src, **kw)
             coord, level, direction, of = section
             desc = f"{'' if of == 'x' else 'd/dt '}{COORDINATES[coord]} = {level:g}, direction {direction:+d}"
     finally:
@@ -158,8 +183,9 @@ def main(argv: list[str] | None = None) -> int:
     wall = time.perf_counter() - t0
     meta = output.metadata(command=output.command_line("fullcar_mj.poincare", argv), job="poincare", section=desc,
                            n_points=int(len(t)), points=points, transient_periods=transient, initial_state="zero",
-                           steps_per_period=spp, kinematics=args.kinematics, params=params.asdict(),
-                           road=road.asdict(), state_order=list(COORDINATES), units=UNITS, wall_s=round(wall, 3))
+                           steps_per_period=spp, kinematics=kinematics, params=params.asdict(),
+                           road=road.asdict(), state_order=list(COORDINATES), units=UNITS, wall_s=round(wall, 3),
+                           **({} if src is None else {"source": src.description}))
     output.save_npz(out / "poincare.npz", meta, t=t, q=q, qdot=qdot)
     output.save_figure(figures.poincare(q, qdot, meta, f"Poincare map ({desc}), alpha = {road.alpha:g} deg, "
                                                        f"f = {road.f:g} Hz"), out / "poincare.png", meta)
@@ -168,7 +194,8 @@ def main(argv: list[str] | None = None) -> int:
                                       blueprint=rerun_log.poincare_blueprint()) as rec:
             rerun_log.log_poincare(rec, q, qdot)
     print(f"wrote {out / 'poincare.npz'} and {out / 'poincare.png'}"
-          + (f" and {args.rrd}" if args.rrd else "") + f" ({len(t)} points, {wall:.1f} s)")
+          + (f" and {args.rrd}" if args.rrd else "") + f" ({len(t)} points, {wall:.1f} s"
+          + ("" if src is None else f", from {src.path}") + ")")
     return 0
 
 

@@ -3,9 +3,13 @@
     python -m fullcar_mj.replay                     # alpha = 58 deg, 60 s, streamed to a new viewer
     python -m fullcar_mj.replay --rrd run.rrd       # the same, written to run.rrd (no viewer)
     python -m fullcar_mj.replay run.rrd             # open an existing recording in the viewer
+    python -m fullcar_mj.replay --rrd fig6.rrd --periods 10640 --record-every 128   # record once ...
+    python -m fullcar_mj.poincare --from fig6.rrd                                   # ... analyse many
 
 The recording holds the 3-D scene, the time series of the 7 coordinates and 4 road inputs, the
-stroboscopic points of the run, its metadata and the exact state (docs/recording.md).
+stroboscopic points of the run, its metadata (with its sampling) and the exact state
+(docs/recording.md). The run is simulated and logged in chunks of 20 000 samples, so a long one
+takes bounded memory; it is about 800-860 bytes a sample on disk (--record-every N: every N-th RK4 step).
 """
 
 from __future__ import annotations
@@ -16,10 +20,8 @@ import time
 from pathlib import Path
 
 from analysis.recording import read_meta
-from analysis.sections import arrays, stroboscopic
 
-from .engine import simulate
-from .jobs import cli, output, rerun_log
+from .jobs import cli, output, recorded, rerun_log
 from .model import COORDINATES, UNITS, ParameterError, timestep_for
 
 DEFAULT_DURATION = 60.0
@@ -29,9 +31,11 @@ def build_parser() -> cli.ArgumentParser:
     p = cli.ArgumentParser(prog=cli.prog("fullcar_mj.replay"), description=__doc__.split("\n\n")[0])
     cli.option(p, "file", cli.Text("a recording file"), nargs="?", default=None,
                help="an existing .rrd to open in the viewer")
-    cli.option(p, "--duration", cli.Real(0.0, cli.MAX_SECONDS, lo_open=True, unit="s"), default=DEFAULT_DURATION,
-               help=f"simulated time [s] (default {DEFAULT_DURATION:g})")
-    cli.option(p, "--record-every", cli.Int(1), default=1, help="log every n-th RK4 step (default 1)")
+    cli.option(p, "--duration", cli.Real(0.0, cli.MAX_SECONDS, lo_open=True, unit="s"), default=None,
+               help=f"simulated time [s] from rest at t = 0 (default {DEFAULT_DURATION:g})")
+    cli.option(p, "--periods", cli.Int(1), default=None, help="simulated forcing periods (instead of --duration)")
+    cli.option(p, "--record-every", cli.Int(1), default=1,
+               help="log every n-th RK4 step (default 1; a divisor of the steps per period keeps t = k/f)")
     cli.add_model_arguments(p)
     rerun_log.add_arguments(p)
     return p
@@ -59,29 +63,42 @@ def main(argv: list[str] | None = None) -> int:
         if args.rrd:
             raise ParameterError("--rrd", args.rrd, "unset when opening an existing FILE")
         return open_file(args.file)
-    duration, every = args.duration, args.record_every
-    steps = int(round(duration / timestep_for(params, road, steps_per_period)))
+    if args.duration is not None and args.periods is not None:
+        raise ParameterError("--duration/--periods", (args.duration, args.periods), "one of them, not both")
+    every = args.record_every
+    dt = timestep_for(params, road, steps_per_period)
+    spp = int(round(road.period / dt))
+    duration = DEFAULT_DURATION if args.duration is None else args.duration
+    steps = args.periods * spp if args.periods is not None else int(round(duration / dt))
     if every > steps:
-        raise ParameterError("--record-every", every, f"<= the run's {steps} RK4 steps ({duration:g} s)")
-    # logged: the exact state (19 float64 columns) and the scene (~30 float32 numbers) per sample
-    cli.check_budget("--duration/--record-every", (duration, every), memory=3 * 8 * 40 * steps / every,
-                     disk=8 * 40 * steps / every, folder=Path(args.rrd).parent if args.rrd else ".", force=args.force)
+        raise ParameterError("--record-every", every, f"<= the run's {steps} RK4 steps ({steps * dt:g} s)")
+    steps = max(steps - steps % every, every)  # whole samples, as simulate records them
+    samples = steps // every + 1
+    # logged in chunks: the memory of one chunk; on disk about BYTES_PER_SAMPLE a sample
+    cli.check_budget("--duration/--periods/--record-every", (duration, args.periods, every),
+                     memory=recorded.CHUNK_BYTES_PER_SAMPLE * min(samples, recorded.CHUNK_SAMPLES),
+                     disk=recorded.BYTES_PER_SAMPLE * samples, folder=Path(args.rrd).parent if args.rrd else ".",
+                     force=args.force)
     rerun_log.check_target(args)
     spawn = args.spawn or not args.rrd  # default: the viewer
     t0 = time.perf_counter()
-    traj = simulate(params, road, duration=duration, kinematics=args.kinematics,
-                    steps_per_period=steps_per_period, record_every=every)
-    meta = output.metadata(command=output.command_line("fullcar_mj.replay", argv), job="replay", duration_s=float(traj.t[-1]), record_every=every, initial_state="zero",
-                       steps_per_period=int(round(road.period / traj.timestep)), timestep=traj.timestep,
-                       kinematics=args.kinematics, params=params.asdict(), road=road.asdict(),
-                       state_order=list(COORDINATES), units=UNITS)
-    with rerun_log.open_recording(args.rrd, spawn, meta=meta) as rec:
-        rerun_log.log_trajectory(rec, traj)
-        if traj.t[-1] > 2 * road.period:
-            sec = stroboscopic(*arrays(traj), road.period, 0.0)
-            rerun_log.log_poincare(rec, sec.x, sec.v)
-    print(f"{'wrote ' + args.rrd if args.rrd else 'streamed'} {len(traj.t)} samples "
-          f"({traj.t[-1]:.1f} s simulated, {time.perf_counter() - t0:.1f} s)")
+    meta = output.metadata(command=output.command_line("fullcar_mj.replay", argv), job="replay",
+                           duration_s=steps * dt, record_every=every, initial_state="zero", steps_per_period=spp,
+                           timestep=dt, kinematics=args.kinematics, params=params.asdict(), road=road.asdict(),
+                           state_order=list(COORDINATES), units=UNITS,
+                           sampling=recorded.sampling_meta(dt, every, spp, samples))
+    bar = cli.progress(steps, "replay", "steps")
+    try:
+        with rerun_log.open_recording(args.rrd, spawn, meta=meta) as rec:
+            n, t_end, sx, sv = recorded.write_rollout(rec, params, road, steps=steps, record_every=every,
+                                                      kinematics=args.kinematics, steps_per_period=steps_per_period,
+                                                      progress=bar.update)
+            if t_end > 2 * road.period:
+                rerun_log.log_poincare(rec, sx, sv)
+    finally:
+        bar.close()
+    print(f"{'wrote ' + args.rrd if args.rrd else 'streamed'} {n} samples "
+          f"({t_end:.1f} s simulated, {time.perf_counter() - t0:.1f} s)")
     return 0
 
 

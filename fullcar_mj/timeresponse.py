@@ -8,6 +8,10 @@ transient that the paper's Lyapunov analysis of the same motion also discards, a
 forcing periods is long enough to show the irregular beats the paper describes). The paper's figure
 itself is not in the text we have, so the window is our choice (docs/recording.md); change it with
 --start/--stop. Every RK4 step in the window is recorded.
+
+--from FILE.rrd takes the window from a recording made at every RK4 step (python -m
+fullcar_mj.replay --rrd FILE) instead of simulating: the same arrays as simulating it, with the
+recording's road, parameters, kinematics and sampling (the options that set them are refused).
 """
 
 from __future__ import annotations
@@ -20,7 +24,7 @@ import numpy as np
 from analysis.sections import arrays, stroboscopic
 
 from .engine import simulate
-from .jobs import cli, figures, output, rerun_log
+from .jobs import cli, figures, output, recorded, rerun_log
 from .model import COORDINATES, UNITS, ParameterError, timestep_for
 
 DEFAULT_OUT = Path("results/timeresponse")
@@ -37,6 +41,7 @@ def build_parser() -> cli.ArgumentParser:
     cli.option(w, "--coords", cli.Text("coordinate names"), default="z_s",
                help="comma-separated coordinates to plot (default z_s), from " + ",".join(COORDINATES))
     w.add_argument("--road", action="store_true", help="add a panel with the four road inputs r_k(t)")
+    recorded.add_argument(w, "the window")
     cli.add_model_arguments(p)
     cli.option(p, "--out", cli.Text("a folder"), default=str(DEFAULT_OUT), help=f"output folder (default {DEFAULT_OUT})")
     rerun_log.add_arguments(p)
@@ -75,34 +80,48 @@ OUTPUTS = ("timeresponse.npz", "timeresponse.png")
 
 @cli.job
 def main(argv: list[str] | None = None) -> int:
-    args, params, road, steps_per_period, _ = cli.parse_job(build_parser(), argv)
+    parser = build_parser()
+    args, params, road, steps_per_period, _ = cli.parse_job(parser, argv)
     start, stop = parse_window(args)
     coords = parse_coords(args.coords)
+    t0 = time.perf_counter()  # wall_s: reading the recording, or simulating
+    src = recorded.from_args(parser, argv, args)
+    kinematics = args.kinematics
+    if src is not None:
+        params, road, kinematics = src.params, src.road_spec, src.kinematics
+        steps_per_period = src.sampling.steps_per_period
     samples = (stop - start) / timestep_for(params, road, steps_per_period) + 1
     # every RK4 step of the window: t, q, qdot, road (19 numbers), held about three times over
     cli.check_budget("--start/--stop", (start, stop), memory=3 * 8 * 19 * samples, disk=8 * 19 * samples, folder=args.out,
                      force=args.force)
     rerun_log.check_target(args)
+    traj = None if src is None else recorded.window(src, start, stop)  # refused before the folder is claimed
     out = output.claim(args.out, OUTPUTS)
-    t0 = time.perf_counter()
-    traj = window(params, road, start, stop, kinematics=args.kinematics, steps_per_period=steps_per_period)
+    if traj is None:
+        traj = window(params, road, start, stop, kinematics=kinematics, steps_per_period=steps_per_period)
     wall = time.perf_counter() - t0
     spp = int(round(road.period / traj.timestep))
-    meta = output.metadata(command=output.command_line("fullcar_mj.timeresponse", argv), job="timeresponse", window_s=[float(traj.t[0]), float(traj.t[-1])], coords=coords,
-                       road_panel=bool(args.road), initial_state="zero at t = 0", steps_per_period=spp,
-                       timestep=traj.timestep, kinematics=args.kinematics, params=params.asdict(),
-                       road=road.asdict(), state_order=list(COORDINATES), units=UNITS, wall_s=round(wall, 3))
+    meta = output.metadata(command=output.command_line("fullcar_mj.timeresponse", argv), job="timeresponse",
+                           window_s=[float(traj.t[0]), float(traj.t[-1])], coords=coords,
+                           road_panel=bool(args.road), initial_state="zero at t = 0", steps_per_period=spp,
+                           timestep=traj.timestep, kinematics=kinematics, params=params.asdict(),
+                           road=road.asdict(), state_order=list(COORDINATES), units=UNITS, wall_s=round(wall, 3),
+                           **({} if src is None else {"source": src.description}))
     output.save_npz(out / "timeresponse.npz", meta, t=traj.t, q=traj.q, qdot=traj.qdot, road=traj.road)
     output.save_figure(figures.timeresponse(traj.t, traj.q, traj.road, coords, args.road, meta),
                        out / "timeresponse.png", meta)
     if rerun_log.wanted(args):
-        with rerun_log.open_recording(args.rrd, args.spawn, meta=meta) as rec:
+        # the window is itself a recording an analysis can start from (--from): its sampling
+        sampling = recorded.sampling_meta(traj.timestep, 1, spp, len(traj.t), t0=float(traj.t[0]),
+                                          first_step=int(round(traj.t[0] / traj.timestep)))
+        with rerun_log.open_recording(args.rrd, args.spawn, meta={**meta, "sampling": sampling}) as rec:
             rerun_log.log_trajectory(rec, traj)
             if traj.t[-1] - traj.t[0] > 2 * road.period:
                 sec = stroboscopic(*arrays(traj), road.period, 0.0)
                 rerun_log.log_poincare(rec, sec.x, sec.v)
     print(f"wrote {out / 'timeresponse.npz'} and {out / 'timeresponse.png'}"
-          + (f" and {args.rrd}" if args.rrd else "") + f" ({len(traj.t)} samples, {wall:.1f} s)")
+          + (f" and {args.rrd}" if args.rrd else "") + f" ({len(traj.t)} samples, {wall:.1f} s"
+          + ("" if src is None else f", from {src.path}") + ")")
     return 0
 
 

@@ -108,7 +108,8 @@ def simulate(params: Params | None = None, road: Road | None = None, *, duration
                     f"state or a stopped clock) with {describe(params, road)}",
                     time=float(t[k]), values=describe(params, road))
             sel = slice(record_every - 1 - skip, None, record_every)
-            t_out.append(t[sel]); qpos_out.append(qp[sel]); qvel_out.append(qv[sel])
+            # copies: a strided view would keep the whole block alive (every step of a decimated run)
+            t_out.append(t[sel].copy()); qpos_out.append(qp[sel].copy()); qvel_out.append(qv[sel].copy())
             done += block
     t = np.concatenate(t_out)
     return Trajectory(t=t, q=public_from_qpos(np.concatenate(qpos_out)),

@@ -35,7 +35,7 @@ import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
-from analysis.recording import BIFURCATION, MARKER, META, POINCARE, PROPERTY, STATE, WORLD
+from analysis.recording import BIFURCATION, BRANCHES, MARKER, META, POINCARE, PROPERTY, STATE, WORLD
 
 from ..model import COORDINATES, CORNERS, UNITS, ParameterError, base_model
 from . import output
@@ -180,8 +180,10 @@ def _scalar_column(rec, path, idx, values) -> None:
     rec.send_columns(path, indexes=idx, columns=rr.Scalars.columns(scalars=np.asarray(values, np.float64)))
 
 
-def log_state(rec: rr.RecordingStream, t, q, qdot, road, *, first_sample: int = 0) -> None:
-    """The exact state as float64 scalar columns under /state (see the module docstring)."""
+def log_state(rec: rr.RecordingStream, t, q, qdot, road, *, first_sample: int = 0, static: bool = True) -> None:
+    """The exact state as float64 scalar columns under /state (see the module docstring), samples
+    first_sample, first_sample + 1, ...; static=False leaves out the series names (a later chunk of
+    a recording written in chunks)."""
     t, q, qdot, road = (np.asarray(x, np.float64) for x in (t, q, qdot, road))
     idx = _time_columns(t, first_sample)
     _scalar_column(rec, f"{STATE}/t", idx, t)
@@ -190,6 +192,8 @@ def log_state(rec: rr.RecordingStream, t, q, qdot, road, *, first_sample: int = 
         _scalar_column(rec, f"{STATE}/qdot/{c}", idx, qdot[:, j])
     for k, c in enumerate(CORNERS):
         _scalar_column(rec, f"{STATE}/road/{c}", idx, road[:, k])
+    if not static:
+        return
     for j, c in enumerate(COORDINATES):
         rec.log(f"{STATE}/q/{c}", rr.SeriesLines(names=f"{c} [{UNITS[c]}]"), static=True)
         rec.log(f"{STATE}/qdot/{c}", rr.SeriesLines(names=f"d{c}/dt [{UNITS[c]}/s]"), static=True)
@@ -197,20 +201,27 @@ def log_state(rec: rr.RecordingStream, t, q, qdot, road, *, first_sample: int = 
         rec.log(f"{STATE}/road/{c}", rr.SeriesLines(names=f"r_{c} [m]", colors=_COLORS[c]), static=True)
 
 
-def log_trajectory(rec: rr.RecordingStream, traj, *, first_sample: int = 0) -> None:
+def log_trajectory(rec: rr.RecordingStream, traj, *, first_sample: int = 0, static: bool = True) -> None:
     """Log a fullcar_mj Trajectory: the exact state (/state) and the moving 3-D scene (/world).
+
+    A long rollout is logged in chunks: its samples continue at `first_sample`, and static=False
+    leaves out the static drawing (bodies, names, styles) that the first chunk logged.
 
     The body pose uses the trajectory's q with MuJoCo's rotation R = Ry(theta) Rx(phi) (rigid-body
     drawing, whichever kinematics drove the simulation); wheels move on their vertical slides; the
     road patches move with r_k(t); springs join each body corner to its hub.
     """
     t, q = np.asarray(traj.t, float), np.asarray(traj.q, float)
-    log_state(rec, t, q, traj.qdot, traj.road, first_sample=first_sample)
+    log_state(rec, t, q, traj.qdot, traj.road, first_sample=first_sample, static=static)
     g = scene_geometry(traj.params)
-    n = len(t)
     idx = _time_columns(t, first_sample)
+    if static:
+        _log_scene_statics(rec, g)
+    _log_scene(rec, g, idx, q, np.asarray(traj.road, float))
 
-    # static drawing, in the frames of the moving entities
+
+def _log_scene_statics(rec: rr.RecordingStream, g: dict) -> None:
+    """The static drawing, in the frames of the moving entities."""
     rec.log(f"{WORLD}", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
     rec.log(f"{WORLD}/body/box", rr.Boxes3D(centers=[g["box_center"]], half_sizes=[g["box_half"]],
                                             colors=[(190, 40, 30, 200)], fill_mode="solid"), static=True)
@@ -224,8 +235,13 @@ def log_trajectory(rec: rr.RecordingStream, traj, *, first_sample: int = 0) -> N
                 static=True)
         rec.log(f"{WORLD}/road_{c}", rr.Boxes3D(centers=[(0, 0, -0.03)], half_sizes=[(0.45, 0.3, 0.03)],
                                                 colors=[_COLORS[c]]), static=True)
+    rec.log(f"{WORLD}/springs", rr.LineStrips3D.from_fields(radii=[0.02], colors=[(120, 120, 120)]),
+            static=True)
 
-    # moving parts
+
+def _log_scene(rec: rr.RecordingStream, g: dict, idx: list, q: np.ndarray, road: np.ndarray) -> None:
+    """The moving parts of the 3-D scene at the samples `idx` (columns of body, hubs, patches, springs)."""
+    n = len(q)
     body_t = np.zeros((n, 3))
     body_t[:, 2] = g["body_height"] + q[:, 0]
     rec.send_columns(f"{WORLD}/body", indexes=idx, columns=rr.Transform3D.columns(
@@ -238,15 +254,13 @@ def log_trajectory(rec: rr.RecordingStream, traj, *, first_sample: int = 0) -> N
                          columns=rr.Transform3D.columns(translation=hubs[:, k]))
         patch = np.zeros((n, 3))
         patch[:, :2] = g["corners"][k, :2]
-        patch[:, 2] = np.asarray(traj.road, float)[:, k]  # tire bottom at rest is at z = 0
+        patch[:, 2] = road[:, k]  # tire bottom at rest is at z = 0
         rec.send_columns(f"{WORLD}/road_{c}", indexes=idx, columns=rr.Transform3D.columns(translation=patch))
     R = rotation_matrices(q[:, 1], q[:, 2])
     corners_w = np.einsum("nij,kj->nki", R, g["corners"]) + body_t[:, None, :]
     strips = np.stack([corners_w, hubs], axis=2).reshape(n * 4, 2, 3)
     rec.send_columns(f"{WORLD}/springs", indexes=idx,
                      columns=rr.LineStrips3D.columns(strips=strips).partition([4] * n))
-    rec.log(f"{WORLD}/springs", rr.LineStrips3D.from_fields(radii=[0.02], colors=[(120, 120, 120)]),
-            static=True)
 
 
 # ----------------------------------------------------------------------------- point clouds
@@ -254,22 +268,29 @@ def log_trajectory(rec: rr.RecordingStream, traj, *, first_sample: int = 0) -> N
 
 def _axis_names(root: str, name: str) -> tuple[str, str]:
     """(x, y) axis names of the cloud `name` under `root`: a Poincare map plots the coordinate
-    against its rate, a bifurcation diagram the swept value against the coordinate."""
+    against its rate, a bifurcation diagram the swept value against the coordinate, a branch
+    diagram the continued parameter against the orbit's amplitude."""
     unit = UNITS.get(name, "")
     if root == BIFURCATION:
         return "swept value", f"{name} [{unit}]"
+    if root == BRANCHES:
+        return "continued parameter", f"max|{name}| over the orbit [{unit}]"
     return f"{name} [{unit}]", f"d{name}/dt [{unit}/s]"
 
 
-def _log_cloud(rec, root: str, name: str, xy: np.ndarray, color) -> None:
+def _log_cloud(rec, root: str, name: str, xy: np.ndarray, color, extra=()) -> None:
     """(x, y) points at root/name/points, under a static transform that maps the cloud's range
     onto the unit square [0, 1]^2 with y upward (rerun's 2-D view draws y downward); the logged
     positions stay the data. root/name/axes draws the axes in those view coordinates: the frame
-    of the square, the axis names (x: the coordinate, y: its rate, with units) and the end values."""
+    of the square, the axis names (x: the coordinate, y: its rate, with units) and the end values.
+    extra: more layers (sub-entity, xy, colour, labels or None) in the same frame."""
     xy = np.asarray(xy, float).reshape(-1, 2)
     xy = xy[np.all(np.isfinite(xy), axis=1)]
-    lo = xy.min(axis=0) if len(xy) else np.zeros(2)
-    hi = xy.max(axis=0) if len(xy) else np.ones(2)
+    layers = [(sub, np.asarray(e, float).reshape(-1, 2), col, lab) for sub, e, col, lab in extra]
+    every = np.vstack([xy] + [e for _, e, _, _ in layers]) if layers else xy
+    every = every[np.all(np.isfinite(every), axis=1)]
+    lo = every.min(axis=0) if len(every) else np.zeros(2)
+    hi = every.max(axis=0) if len(every) else np.ones(2)
     span = np.where(hi - lo > 0, hi - lo, 1.0)
     # view (u, w) = ((x - x0) / dx, (y1 - y) / dy): scale first, then translate (rerun's order);
     # the transform sits on the points entity itself: a view's origin ignores its own transform
@@ -277,6 +298,11 @@ def _log_cloud(rec, root: str, name: str, xy: np.ndarray, color) -> None:
                                                     scale=(1.0 / span[0], -1.0 / span[1], 1.0)), static=True)
     rec.log(f"{root}/{name}/points", rr.Points2D(xy, radii=rr.Radius.ui_points(2.0), colors=[color]),
             static=True)
+    for sub, e, col, lab in layers:
+        rec.log(f"{root}/{name}/{sub}", rr.Transform3D(translation=(-lo[0] / span[0], hi[1] / span[1], 0.0),
+                                                       scale=(1.0 / span[0], -1.0 / span[1], 1.0)), static=True)
+        rec.log(f"{root}/{name}/{sub}", rr.Points2D(e, radii=rr.Radius.ui_points(3.0 if lab else 2.0), colors=[col],
+                                                    labels=lab, show_labels=bool(lab)), static=True)
     xname, yname = _axis_names(root, name)
     grey = (110, 110, 110)
     rec.log(f"{root}/{name}/axes", rr.LineStrips2D([[(0, 0), (0, 1), (1, 1)]], radii=rr.Radius.ui_points(0.75),
@@ -311,6 +337,28 @@ def log_bifurcation(rec: rr.RecordingStream, values, q, param: str, *, root: str
         _log_cloud(rec, root, c, np.stack([x, q[:, :, j].ravel()], axis=1), (20, 20, 20))
     rec.log(f"{root}", rr.TextDocument(f"swept parameter: {param}; points: (value, stroboscopic q)"), static=True)
     rec.send_blueprint(bifurcation_blueprint(param))
+
+
+def log_branches(rec: rr.RecordingStream, values, amplitude, stable, specials, param: str, *,
+                 root: str = BRANCHES) -> None:
+    """Continued periodic orbits (fullcar_mj.continuation): for every coordinate j the points
+    (value, max|x_j| over the orbit), stable ones at ``/branches/<coord>/points`` (dark), unstable
+    ones at ``.../unstable`` (orange), and the bifurcation points at ``.../special`` (red, labelled
+    LP / PD / NS); specials: (kind, value, amplitude (7,)) each. Also sends the branch blueprint."""
+    values, amp, stable = np.asarray(values, float), np.asarray(amplitude, float), np.asarray(stable, bool)
+    if amp.shape != (len(values), len(COORDINATES)) or stable.shape != values.shape:
+        raise ValueError(f"log_branches: amplitude must be (n, 7) and stable (n,), got {amp.shape}, {stable.shape}")
+    short = {"fold": "LP", "period-doubling": "PD", "neimark-sacker": "NS", "branch-point": "BP"}
+    for j, c in enumerate(COORDINATES):
+        xy = np.stack([values, amp[:, j]], axis=1)
+        marks = [(float(v), float(a[j])) for _, v, a in specials]
+        labels = [f"{short.get(k, k)} {v:.5g}" for k, v, _ in specials]
+        _log_cloud(rec, root, c, xy[stable], (20, 20, 20),
+                   extra=[("unstable", xy[~stable], (230, 120, 20), None)]
+                   + ([("special", marks, (200, 30, 30), labels)] if marks else []))
+    rec.log(root, rr.TextDocument(f"continued parameter: {param}; points: (value, max|x| over the orbit); "
+                                  "dark stable, orange unstable, red bifurcations"), static=True)
+    rec.send_blueprint(branches_blueprint(param))
 
 
 # ----------------------------------------------------------------------------- blueprints
@@ -370,6 +418,10 @@ def trajectory_blueprint() -> rrb.Blueprint:
 
 def bifurcation_blueprint(param: str = "alpha") -> rrb.Blueprint:
     return rrb.Blueprint(_poincare_grid(BIFURCATION, f"bifurcation in {param}"), collapse_panels=True)
+
+
+def branches_blueprint(param: str = "alpha") -> rrb.Blueprint:
+    return rrb.Blueprint(_poincare_grid(BRANCHES, f"periodic orbits in {param}"), collapse_panels=True)
 
 
 def poincare_blueprint() -> rrb.Blueprint:
