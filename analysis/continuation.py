@@ -75,6 +75,14 @@ Definitions and tolerances
   branch tangent is a unit vector turning by less than 60 degrees within a step, the located
   parameter value (and state) is within ``locate_tol`` (ABSOLUTE, parameter units) of the zero of
   the test function of the map as given -- the accuracy of the map and its Jacobian comes on top.
+* Fold clusters (``fold_merge`` > 0): a map that is only piecewise smooth -- the car's RK4 period map
+  has kinks where a damper or tyre switches within a step -- makes a branch wiggle in the
+  parameter at the level of those kinks, which matters only where the branch is nearly parallel
+  to the state axes, i.e. at a fold: one turn is then detected as three (or five) folds a few 1e-6
+  apart. Consecutive folds (with no other special point between them) whose values lie within
+  ``fold_merge`` (absolute, parameter units) of their neighbours are one cluster: an odd cluster is
+  one fold at its outermost value (``merged`` = the count), an even one no turn at all (dropped).
+  Each merge is a sentence in ``Branch.notes``. 0 (the default) merges nothing.
 * NS torus frequency: ``arg(mu) / (2 pi k forcing_period)`` with ``mu`` the critical multiplier in
   the upper half plane, ``forcing_period`` the physical duration of ONE map application and k the
   orbit period: Hz when ``forcing_period`` is in seconds. ``rotation = arg(mu) / (2 pi)`` is the
@@ -88,8 +96,16 @@ Definitions and tolerances
   side where the 2k orbit exists (``p - p_pd ~ h^2`` for a generic PD). Amplitudes ``h, -h, 10h,
   -10h, h/10, -h/10`` are tried in turn; a solution counts only when it is a genuine period-2k orbit:
   ``|P^k(x) - x| > max(1e3 tol, |h| / 10)`` (a period-k orbit has 0). The branch from there is an
-  ordinary :func:`continuation` with period 2k, whose period-doubling points can be switched again
-  (a cascade).
+  ordinary continuation with period 2k, going away from the period doubling (its first tangent has
+  a positive component along ``u - u_pd``) on whichever side of ``p_pd`` the 2k orbits exist, within
+  the range between ``p_from`` (default ``p_pd``) and ``p_stop``; its period-doubling points can be
+  switched again (a cascade). A period-2k branch that shrinks back onto a period-k orbit (at a second
+  period doubling of that orbit: a period-2k "bubble") stops there with ``stop_reason = "merged"``
+  once ``|P^k(x) - x|``, after growing beyond twice its value at the start, is back below it, or is
+  below a tenth of its largest value with a fold or branch point in the last step (at a period
+  doubling the 2k branch meets the period-k one tangentially to p = const, a fold of the 2k branch,
+  or crosses it): beyond it the branch would only go round the same orbits again or retrace the
+  period-k branch as fixed points of ``P^2k``. A note says where.
 
 Results use the project's vocabulary: ``ok``, ``reason`` (empty when ok) and ``units``. Invalid
 arguments raise :class:`~analysis.validate.ParameterError` naming the argument and its allowed
@@ -100,6 +116,7 @@ range; numerical failure (no convergence, divergence, singular Jacobian) is ``ok
 from __future__ import annotations
 
 import math
+import dataclasses
 from dataclasses import dataclass
 from typing import Callable, Optional
 
@@ -118,8 +135,9 @@ FOLD, PERIOD_DOUBLING, NEIMARK_SACKER, BRANCH_POINT = ("fold", "period-doubling"
                                                        "branch-point")
 
 #: the stop reasons of a Branch: range end reached at p_stop, range left through p0's side after a
-#: turn, step budget used up, step-size floor, divergence of the map, start not converged.
-STOP_REASONS = ("p_stop", "p0", "max_steps", "ds_min", "diverged", "start")
+#: turn, step budget used up, a switched period-2k branch merged back into a period-k orbit (at
+#: another period doubling), step-size floor, divergence of the map, start not converged.
+STOP_REASONS = ("p_stop", "p0", "max_steps", "merged", "ds_min", "diverged", "start")
 
 UNITS = ("p, value, values: the parameter's units; x, residual, h: the state's units; multipliers, "
          "critical, rotation (cycles per application of P^k): dimensionless; frequency: cycles per unit "
@@ -184,7 +202,9 @@ class SpecialPoint:
     (``dp/ds`` changes sign) across the point; index: the point lies between ``values[index]`` and
     ``values[index + 1]`` of its branch; residual: ``|G|`` at x; locate_tol: the absolute parameter
     tolerance of the location; ok / reason: False with the reason when the location failed (then
-    value and x are linear interpolations of the test function between the bracketing points).
+    value and x are linear interpolations of the test function between the bracketing points);
+    merged: how many fold detections within ``fold_merge`` of each other this fold stands for (1
+    unless a non-smooth map made the branch wiggle at a fold; see "Fold clusters").
     """
 
     kind: str
@@ -204,6 +224,7 @@ class SpecialPoint:
     locate_tol: float
     forcing_period: float
     reason: str = ""
+    merged: int = 1
     units: str = UNITS
 
     @property
@@ -223,7 +244,8 @@ class Branch:
     p_stop, at p0's side or at max_steps), else why the branch ended (step floor, divergence, start
     not converged); tangent_calls: all calls of ``tangent`` spent, including rejected steps and
     locations; rejected: steps rejected (and retried with half the step); forcing_period: the
-    duration of one map application; origin: the SpecialPoint a switched branch started from.
+    duration of one map application; origin: the SpecialPoint a switched branch started from;
+    notes: what the branch's detection merged or dropped (fold clusters), as sentences.
     ``reached_end``: the branch ended at a range boundary (p_stop or p0).
     """
 
@@ -243,6 +265,7 @@ class Branch:
     forcing_period: float
     origin: Optional[SpecialPoint] = None
     reason: str = ""
+    notes: tuple = ()
     units: str = UNITS
 
     @property
@@ -477,7 +500,7 @@ def shoot(tangent: Callable, x0, p: float, *, period: int = 1, tol: float = 1e-1
 # 3./4. continuation with detection and location
 # --------------------------------------------------------------------------
 def _check_options(ds, ds_min, ds_max, max_steps, tol, max_iter, forcing_period, locate_tol,
-                   circle_tol, detect):
+                   circle_tol, detect, fold_merge=0.0):
     ds_min = positive_finite("ds_min", ds_min)
     ds_max = positive_finite("ds_max", ds_max)
     if ds_min > ds_max:
@@ -489,7 +512,8 @@ def _check_options(ds, ds_min, ds_max, max_steps, tol, max_iter, forcing_period,
                 tol=positive_finite("tol", tol), max_iter=integer("max_iter", max_iter, 1),
                 forcing_period=positive_finite("forcing_period", forcing_period),
                 locate_tol=positive_finite("locate_tol", locate_tol),
-                circle_tol=number("circle_tol", circle_tol, 0.0), detect=bool(detect))
+                circle_tol=number("circle_tol", circle_tol, 0.0), detect=bool(detect),
+                fold_merge=number("fold_merge", fold_merge, 0.0))
 
 
 def _ns_test(mu):
@@ -667,15 +691,17 @@ def _detect(tr: _Tracer, a: _State, b: _State, index: int, last_ns):
     return [sp for _, sp in found]
 
 
-def _continue(ev: _Map, start: _State, p0, p_stop, opts, origin=None) -> Branch:
-    """The PALC loop from a converged start (see the module docstring)."""
+def _continue(ev: _Map, start: _State, p0, p_stop, opts, origin=None, orient=None) -> Branch:
+    """The PALC loop from a converged start inside the closed range between p0 and p_stop (see
+    the module docstring); the first tangent points along orient (default: towards p_stop)."""
     o = opts
     d = ev.d
     tr = _Tracer(ev, o)
     direction = 1.0 if p_stop > p0 else -1.0
-    e_p = np.zeros(d + 1)
-    e_p[d] = direction
-    start.t = _null_tangent(start, e_p)
+    if orient is None:
+        orient = np.zeros(d + 1)
+        orient[d] = direction
+    start.t = _null_tangent(start, orient)
     pts = [start]
     special = []
     last_ns = [None]
@@ -686,6 +712,10 @@ def _continue(ev: _Map, start: _State, p0, p_stop, opts, origin=None) -> Branch:
     ds = o["ds"]
     rejected = 0
     stop, reason = "max_steps", ""
+    # a switched branch: its distance from being period k (|P^k(x) - x|, k = half its period)
+    half = ev.k // 2 if origin is not None else 0
+    gap_start = float(np.linalg.norm(start.orbit[half] - start.u[:d])) if half else 0.0
+    grown, gap_max = False, gap_start
     last_failure, last_diverged = "", False
     while len(pts) - 1 < o["max_steps"]:
         a = pts[-1]
@@ -722,16 +752,34 @@ def _continue(ev: _Map, start: _State, p0, p_stop, opts, origin=None) -> Branch:
                 break
             continue
         pts.append(st)
+        crossed = False
         if o["detect"]:
-            special.extend(_detect(tr, a, st, len(pts) - 2, last_ns))
+            new = _detect(tr, a, st, len(pts) - 2, last_ns)
+            crossed = any(sp.kind in (BRANCH_POINT, FOLD) for sp in new)
+            special.extend(new)
         if end is not None:
             stop = end[0]
             break
+        if half:
+            gap = float(np.linalg.norm(st.orbit[half] - st.u[:d]))
+            gap_max = max(gap_max, gap)
+            grown = grown or gap > 2 * gap_start
+            if grown and (gap <= gap_start or (crossed and gap < 0.1 * gap_max)):
+                stop = "merged"
+                # the fold / branch point of this last step is the period doubling itself (the 2k
+                # branch meets the k one there), not a bifurcation of the 2k orbits
+                special = [sp for sp in special if sp.index != len(pts) - 2 or sp.kind not in (FOLD, BRANCH_POINT)]
+                notes_merged = (f"the period-{ev.k} orbit merged back into a period-{half} orbit near p = "
+                                f"{st.u[d]:.10g} (|P^{half}(x) - x| = {gap:.3g}, as small as at its start): a "
+                                "period doubling of that orbit there")
+                break
         if st.iterations <= 2:
             ds = min(1.5 * ds, o["ds_max"])
         elif st.iterations >= 5:
             ds = max(0.6 * ds, o["ds_min"])
-    n = len(pts)
+    special, notes = _merge_folds(special, o["fold_merge"])
+    if stop == "merged":
+        notes = notes + (notes_merged,)
     U = np.array([s.u for s in pts])
     mus = np.array([s.mu for s in pts])
     return Branch(values=U[:, d].copy(), x=U[:, :d].copy(), multipliers=mus,
@@ -739,7 +787,49 @@ def _continue(ev: _Map, start: _State, p0, p_stop, opts, origin=None) -> Branch:
                   iterations=np.array([s.iterations for s in pts], dtype=np.int64),
                   monodromy=np.array([s.M for s in pts]), tangents=np.array([s.t for s in pts]),
                   period=ev.k, special=tuple(special), stop_reason=stop, tangent_calls=ev.calls,
-                  rejected=rejected, forcing_period=o["forcing_period"], origin=origin, reason=reason)
+                  rejected=rejected, forcing_period=o["forcing_period"], origin=origin, reason=reason,
+                  notes=notes)
+
+
+def _merge_folds(special, tol):
+    """Runs of consecutive folds (nothing else between) whose values lie within tol of their
+    neighbours are one turn of the branch wiggled by a non-smooth map: an odd run is one fold at
+    its outermost value, an even run no turn at all (see "Fold clusters")."""
+    if tol <= 0:
+        return tuple(special), ()
+    out, notes, run = [], [], []
+
+    def flush():
+        if not run:
+            return
+        if len(run) == 1:
+            out.append(run[0])
+        elif len(run) % 2:
+            # the first detection is a maximum of p when the second lies below it (and a minimum
+            # otherwise); the branch's net turn is the outermost extremum of that kind
+            vals = [sp.value for sp in run]
+            pick = (max if run[1].value < run[0].value else min)(run, key=lambda sp: sp.value)
+            out.append(dataclasses.replace(pick, merged=len(run)))
+            notes.append(f"{len(run)} fold detections within {max(vals) - min(vals):.3g} of each other "
+                         f"(at {min(vals):.10g}..{max(vals):.10g}) merged into one fold at {pick.value:.10g}")
+        else:
+            vals = [sp.value for sp in run]
+            notes.append(f"{len(run)} fold detections within {max(vals) - min(vals):.3g} of each other "
+                         f"(at {min(vals):.10g}..{max(vals):.10g}) dropped: the branch wiggles there but "
+                         "does not turn back")
+        run.clear()
+
+    for sp in special:
+        if sp.kind == FOLD and sp.ok and (not run or abs(sp.value - run[-1].value) <= tol):
+            run.append(sp)
+            continue
+        flush()
+        if sp.kind == FOLD and sp.ok:
+            run.append(sp)
+        else:
+            out.append(sp)
+    flush()
+    return tuple(out), tuple(notes)
 
 
 def _failed_branch(d, period, calls, opts, reason, origin=None) -> Branch:
@@ -753,7 +843,8 @@ def _failed_branch(d, period, calls, opts, reason, origin=None) -> Branch:
 def continuation(tangent: Callable, x0, p0: float, p_stop: float, *, period: int = 1,
                  ds: float = 1e-2, ds_min: float = 1e-7, ds_max: float = 1e-1, max_steps: int = 1000,
                  tol: float = 1e-10, max_iter: int = 10, forcing_period: float = 1.0,
-                 locate_tol: float = 1e-8, circle_tol: float = 1e-9, detect: bool = True) -> Branch:
+                 locate_tol: float = 1e-8, circle_tol: float = 1e-9, detect: bool = True,
+                 fold_merge: float = 0.0) -> Branch:
     """Pseudo-arclength continuation of the period-k orbits (fixed points of ``P^k``) in one
     parameter, from ``(x0, p0)`` towards ``p_stop``, with detection and location of folds,
     period doublings and Neimark-Sacker points (see the module docstring for every definition).
@@ -764,10 +855,11 @@ def continuation(tangent: Callable, x0, p0: float, p_stop: float, *, period: int
     steps at most; ``tol``: absolute ``|G|`` tolerance of every point; ``max_iter``: corrector
     iterations per step; ``forcing_period``: duration of one map application (for NS frequencies);
     ``locate_tol``: absolute parameter tolerance of the located special points; ``circle_tol``:
-    see NS detection; ``detect=False`` skips detection.
+    see NS detection; ``detect=False`` skips detection; ``fold_merge``: see "Fold clusters".
 
     Stops at: ``"p_stop"`` (last value exactly p_stop), ``"p0"`` (the branch turned back and left the
-    range through p0's side: last value exactly p0), ``"max_steps"`` (all ok), ``"ds_min"`` (the
+    range through p0's side: last value exactly p0), ``"max_steps"`` (all ok), ``"merged"`` (a
+    switched branch only, see the module docstring; ok), ``"ds_min"`` (the
     step size fell below ds_min: ``ok`` False) or ``"diverged"`` (the last failures were a diverged
     map: ``ok`` False); the points computed so far are kept in every case.
     """
@@ -779,7 +871,7 @@ def continuation(tangent: Callable, x0, p0: float, p_stop: float, *, period: int
         raise ParameterError("p_stop", p_stop, f"a finite number different from p0 = {p0:g}")
     period = integer("period", period, 1)
     o = _check_options(ds, ds_min, ds_max, max_steps, tol, max_iter, forcing_period, locate_tol,
-                       circle_tol, detect)
+                       circle_tol, detect, fold_merge)
     d = x0.size
     ev = _Map(tangent, d, period, need_jp=True)
     n = np.zeros(d + 1)
@@ -796,14 +888,18 @@ def continuation(tangent: Callable, x0, p0: float, p_stop: float, *, period: int
 # 5. branch switching at a period doubling
 # --------------------------------------------------------------------------
 def switch_period_doubling(tangent: Callable, point: SpecialPoint, p_stop: float, *,
-                           h: Optional[float] = None, **options) -> Branch:
+                           p_from: Optional[float] = None, h: Optional[float] = None, **options) -> Branch:
     """The period-2k branch born at a located period-doubling point of a period-k branch,
-    continued towards ``p_stop`` (see the module docstring for the method).
+    continued away from it within the range between ``p_from`` and ``p_stop`` (see the module
+    docstring for the method).
 
+    ``p_from``: the other end of the range (default the PD value itself: then a 2k branch that
+    exists only on the far side of the PD from p_stop is not followed, and the reason says so;
+    pass the period-k branch's start to follow it there too).
     ``h``: amplitude of the first period-2k point along the critical eigenvector, state units
     (default ``1e-3 max(1, |x_pd|)``); ``options``: those of :func:`continuation` (``ds``,
     ``ds_min``, ``ds_max``, ``max_steps``, ``tol``, ``max_iter``, ``forcing_period`` -- default the
-    point's --, ``locate_tol``, ``circle_tol``, ``detect``). The returned branch has
+    point's --, ``locate_tol``, ``circle_tol``, ``detect``, ``fold_merge``). The returned branch has
     ``period = 2k`` and ``origin = point``; its own period-doubling points can be switched again.
     When no genuine period-2k orbit is found the branch has ``ok = False``, ``stop_reason =
     "start"`` and a reason listing every attempt.
@@ -815,14 +911,18 @@ def switch_period_doubling(tangent: Callable, point: SpecialPoint, p_stop: float
     p_stop = number("p_stop", p_stop)
     if p_stop == point.value:
         raise ParameterError("p_stop", p_stop, f"a finite number different from the PD value {point.value:g}")
+    p_from = point.value if p_from is None else number("p_from", p_from)
+    if (p_from - point.value) * (p_stop - point.value) > 0:
+        raise ParameterError("p_from", p_from, f"a number on the other side of the PD value {point.value:g} "
+                             f"from p_stop = {p_stop:g} (or equal to it)")
     known = {"ds", "ds_min", "ds_max", "max_steps", "tol", "max_iter", "forcing_period", "locate_tol",
-             "circle_tol", "detect"}
+             "circle_tol", "detect", "fold_merge"}
     for key in options:
         if key not in known:
             raise ParameterError(key, options[key], "not an option of switch_period_doubling; options: "
                                  + ", ".join(sorted(known)))
     kw = dict(ds=1e-2, ds_min=1e-7, ds_max=1e-1, max_steps=1000, tol=1e-10, max_iter=10,
-              forcing_period=point.forcing_period, locate_tol=1e-8, circle_tol=1e-9, detect=True)
+              forcing_period=point.forcing_period, locate_tol=1e-8, circle_tol=1e-9, detect=True, fold_merge=0.0)
     kw.update(options)
     o = _check_options(**kw)
     x_pd, p_pd, k = np.asarray(point.x, float), float(point.value), point.period
@@ -842,10 +942,19 @@ def switch_period_doubling(tangent: Callable, point: SpecialPoint, p_stop: float
             continue
         gap = float(np.linalg.norm(st.orbit[k] - st.u[:d]))
         if gap > max(1e3 * o["tol"], 0.1 * abs(amp)):
-            if st.u[d] == p_stop:
-                attempts.append(f"h = {amp:.3g}: the period-{2 * k} point lies at p_stop")
+            p1 = float(st.u[d])
+            if st.iterations == 0:
+                # at the PD itself M^2 = I, so |G_2k| = O(h^3) can pass tol with no Newton step:
+                # that point is not on the 2k branch (whose p differs from p_pd by O(h^2))
+                attempts.append(f"h = {amp:.3g}: already within tol at the PD itself (h too small to "
+                                "resolve the branch)")
                 continue
-            return _continue(ev, st, float(st.u[d]), p_stop, o, origin=point)
+            if (p1 - p_from) * (p1 - p_stop) >= 0:
+                attempts.append(f"h = {amp:.3g}: the period-{2 * k} orbit lies at p = {p1:.10g}, not inside "
+                                f"the range ({min(p_from, p_stop):g}, {max(p_from, p_stop):g}]")
+                continue
+            away = st.u - np.append(x_pd, p_pd)
+            return _continue(ev, st, p_from, p_stop, o, origin=point, orient=away / np.linalg.norm(away))
         attempts.append(f"h = {amp:.3g}: converged to the period-{k} orbit (|P^k(x) - x| = {gap:.3g})")
     return _failed_branch(d, 2 * k, ev.calls, o, "no period-%d orbit found near the period doubling at "
                           "p = %.10g: %s" % (2 * k, p_pd, "; ".join(attempts)), origin=point)

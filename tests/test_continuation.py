@@ -525,3 +525,99 @@ def test_bad_input_raises_parameter_errors():
     with pytest.raises(ParameterError) as e:
         switch_period_doubling(logistic, br.special[0], 3.6, dss=0.1)
     assert e.value.name == "dss"
+
+
+# --------------------------------------------------------------------------
+# fold clusters of a wiggly (piecewise-smooth-like) branch, and switching to the far side of a PD
+# --------------------------------------------------------------------------
+def curve_map(c, dc):
+    """The 1-D map x -> x + p - c(x): its fixed points are the curve p = c(x)."""
+    def tangent(x, p):
+        return np.array([x[0] + p - c(x[0])]), np.array([[1.0 - dc(x[0])]]), np.array([1.0])
+    return tangent
+
+
+W, A = 1e-3, 2e-5   # a wiggle of 2e-5 in p with a wavelength of 2 pi 1e-3 in x
+
+
+def test_wiggled_fold_is_one_fold_when_merged():
+    """p = -x^2 + A sin(x/W): near x = 0 the slope -2x + (A/W) cos(x/W) changes sign several times
+    (an odd number), so one turn of the branch is detected as several folds within 4e-5 of each
+    other; fold_merge = 1e-4 makes them one fold at the largest of them (the branch's maximum of p,
+    checked against a dense evaluation of c to 1e-7), with the count and a note; without merging
+    every detection is reported."""
+    c = lambda x: -x * x + A * math.sin(x / W)
+    dc = lambda x: -2 * x + A / W * math.cos(x / W)
+    tangent = curve_map(c, dc)
+    kw = dict(ds=1e-4, ds_min=1e-9, ds_max=2e-4, max_steps=20000, locate_tol=1e-10)
+    raw = continuation(tangent, [-0.1], c(-0.1), 0.5, **kw)
+    assert raw.ok and raw.stop_reason == "p0"
+    folds = raw.special_of(FOLD)
+    assert len(folds) >= 3 and len(folds) % 2 == 1 and not raw.notes
+    merged = continuation(tangent, [-0.1], c(-0.1), 0.5, fold_merge=1e-4, **kw)
+    assert [s.kind for s in merged.special] == [FOLD] and merged.special[0].merged == len(folds)
+    xs = np.linspace(-0.02, 0.02, 400001)
+    assert abs(merged.special[0].value - np.max(-xs * xs + A * np.sin(xs / W))) < 1e-7
+    assert len(merged.notes) == 1 and "merged into one fold" in merged.notes[0]
+
+
+def test_even_wiggle_on_a_monotone_branch_is_no_fold_when_merged():
+    """p = 0.01 x + A sin(x/W) exp(-(x/3W)^2): the slope dips below 0 in pairs near x = 0, so
+    the branch goes back and forth without turning; merged, no fold remains and a note says so."""
+    c = lambda x: 0.01 * x + A * math.sin(x / W) * math.exp(-(x / (3 * W)) ** 2)
+    dc = lambda x: 0.01 + A * math.exp(-(x / (3 * W)) ** 2) * (math.cos(x / W) / W
+                                                                - 2 * x / (3 * W) ** 2 * math.sin(x / W))
+    tangent = curve_map(c, dc)
+    kw = dict(ds=1e-4, ds_min=1e-9, ds_max=2e-4, max_steps=20000, locate_tol=1e-10)
+    raw = continuation(tangent, [-0.05], c(-0.05), c(0.05), **kw)
+    assert raw.ok and raw.stop_reason == "p_stop"
+    n = len(raw.special_of(FOLD))
+    assert n >= 2 and n % 2 == 0
+    merged = continuation(tangent, [-0.05], c(-0.05), c(0.05), fold_merge=1e-4, **kw)
+    assert merged.special == () and len(merged.notes) == 1 and "dropped" in merged.notes[0]
+
+
+def test_switching_follows_period_two_orbits_on_the_far_side_of_the_pd():
+    """Continued downwards from r = 3.6, the logistic fixed point has its PD at r = 3, but the
+    period-2 orbits exist above it. With the range ending at the PD (default p_from) that branch
+    is refused with the reason; with p_from = 3.6 it is followed upwards to exactly 3.6, on the
+    closed form x = (r + 1 +/- sqrt((r - 3)(r + 1))) / (2 r) (tol 1e-9 for r > 3.01; nearer the PD
+    |M^2 - I| -> 0 makes x ill-conditioned: tol 1e-5)."""
+    br = continuation(logistic, [1 - 1 / 3.6], 3.6, 2.5, ds_max=0.02)
+    pd = br.special_of(PERIOD_DOUBLING)[0]
+    refused = switch_period_doubling(logistic, pd, 2.5, ds_max=0.02)
+    assert not refused.ok and refused.stop_reason == "start" and "not inside the range" in refused.reason
+    two = switch_period_doubling(logistic, pd, 2.5, p_from=3.6, ds_max=0.02)
+    assert two.ok and two.period == 2 and two.stop_reason == "p0" and two.values[-1] == 3.6
+    assert np.all(np.diff(two.values) > 0)
+    r, x = two.values, two.x[:, 0]
+    root = np.sqrt((r - 3) * (r + 1))
+    err = np.minimum(np.abs(x - (r + 1 + root) / (2 * r)), np.abs(x - (r + 1 - root) / (2 * r)))
+    assert np.max(err[r > 3.01]) < 1e-9 and np.max(err) < 1e-5
+    with pytest.raises(ParameterError, match="p_from"):
+        switch_period_doubling(logistic, pd, 2.5, p_from=2.0)
+
+
+def bubble(x, p):
+    """x -> mu(p) x + x^3 with mu = -1 - a(p), a = (p - 1)(2 - p) / 2: the fixed point 0 doubles its
+    period at p = 1 and p = 2; the period-2 orbit x = +/- sqrt(a) lives in between (a bubble)."""
+    a = 0.5 * (p - 1) * (2 - p)
+    mu = -1 - a
+    return mu * x + x ** 3, np.array([[mu + 3 * x[0] ** 2]]), -(0.5 * (3 - 2 * p)) * x
+
+
+def test_period_two_bubble_stops_where_it_merges_back():
+    """Switched at the PD p = 1, the period-2 branch x^2 = a(p) (tol 1e-8: near the PDs
+    |M^2 - I| -> 0 amplifies the 1e-10 residual) runs to the second PD at
+    p = 2 and stops there ('merged', within 1e-3 of 2) instead of retracing the fixed point as a
+    period-2 solution; the fixed point's two PDs are located at 1 and 2 (tol 1e-7)."""
+    br = continuation(bubble, [0.0], 0.5, 2.5, ds_max=0.02)
+    pds = br.special_of(PERIOD_DOUBLING)
+    assert [round(s.value, 7) for s in pds] == [1.0, 2.0]
+    two = switch_period_doubling(bubble, pds[0], 2.5, p_from=0.5, ds_max=0.02)
+    assert two.ok and two.stop_reason == "merged" and abs(two.values[-1] - 2.0) < 1e-3
+    assert np.all((two.values > 1.0) & (two.values < 2.0))
+    a = 0.5 * (two.values - 1) * (2 - two.values)
+    assert np.max(np.abs(two.x[:, 0] ** 2 - a)) < 1e-8
+    assert any("merged back into a period-1 orbit" in n for n in two.notes)
+    assert np.all(two.stable[1:-1])   # (x^3)' product (2a - 1)^2 < 1 inside the bubble

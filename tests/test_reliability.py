@@ -17,12 +17,12 @@ import numpy as np
 import pytest
 
 import fullcar_mj as fc
-from fullcar_mj import bifurcate, lyapunov, poincare, replay, reproduce, sweep, timeresponse
+from fullcar_mj import bifurcate, continuation, lyapunov, poincare, replay, reproduce, sweep, timeresponse
 from fullcar_mj.engine import stepped_sine
 from fullcar_mj.jobs import cli, output
 
 JOBS = {"bifurcate": bifurcate, "poincare": poincare, "timeresponse": timeresponse, "lyapunov": lyapunov,
-        "sweep": sweep, "replay": replay, "reproduce": reproduce}
+        "sweep": sweep, "replay": replay, "reproduce": reproduce, "continuation": continuation}
 HOSTILE = ("0", "-1", "nan", "inf", "-inf", "1e300", "abc", "")
 
 
@@ -102,6 +102,8 @@ def test_hostile_values_are_one_line_errors_naming_the_option(name, flag, text, 
     ("lyapunov", ["--transient", "1e30"], "--transient"),
     ("timeresponse", ["--stop", "1e30"], "--stop"),
     ("timeresponse", ["--stop", "100000"], "GB"),  # a 6 GB npz needs --force
+    ("continuation", ["--stop", "190", "--settle", "1e9"], "--settle"),
+    ("continuation", ["--stop", "190", "--max-steps", "1e9"], "--max-steps"),
 ])
 def test_huge_requests_are_refused_before_running(name, argv, word, tmp_path, capsys, no_compute):
     rc = cli.run(JOBS[name].main, argv + out_args(name, tmp_path))

@@ -14,7 +14,9 @@ from fullcar_mj.jobs import claims, paper, stages
 from fullcar_mj.jobs.paper import WOLF_BITS as PAPER_WOLF_BITS
 from fullcar_mj.model import COORDINATES, MODEL_PATH, ParameterError
 
-N_CLAIMS = len(paper.FEATURES) + len(paper.ALPHA_BANDS) + 1 + 1 + 1 + len(COORDINATES)
+N_JUMPS = len({(d, f) for d, _, kind, f, _, _ in paper.FEATURES if kind == "jump"})
+N_EDGES = sum(e not in (0.0, 360.0) for band in paper.ALPHA_BANDS for e in band)
+N_CLAIMS = len(paper.FEATURES) + len(paper.ALPHA_BANDS) + 1 + 1 + 1 + len(COORDINATES) + N_JUMPS + N_EDGES
 
 
 @pytest.fixture(scope="module")
@@ -37,6 +39,9 @@ def test_every_claim_row_is_filled_from_computed_data(smoke):
         for k, v in r.items():
             assert isinstance(v, str) and v.strip(), (k, r)
             assert not re.search(r"\b(nan|None|TODO|inf)\b", v), (k, r)
+        if r["figure"] == "Fig. 3 / orbits":  # smoke continues 2.5-2.7 Hz only
+            assert r["status"] == ("outside" if not 2.5 <= float(r["paper"].split()[0]) <= 2.7 else r["status"]), r
+            continue
         assert r["status"] in ("agrees", "close", "differs", "missing"), r  # the grid covers every feature
 
     # section 3: the found frequency is the sweep's own comparison, feature by feature
@@ -53,6 +58,13 @@ def test_every_claim_row_is_filled_from_computed_data(smoke):
     with np.load(smoke / "cache/fig4/bifurcation.npz") as z:
         values, labels = z["values"], z["label"].astype(str)
     nonper = np.isin(labels, ("chaotic", "quasi-periodic"))
+    # the orbit rows: one per jump and band edge, the bifurcations read from the stages' CSVs
+    assert len([r for r in rows if r["figure"] == "Fig. 3 / orbits"]) == N_JUMPS
+    edges = [r for r in rows if r["figure"] == "Fig. 4 / orbits"]
+    assert len(edges) == N_EDGES
+    with open(smoke / "cache/orbits_alpha/bifurcations.csv", newline="") as f:
+        if not list(csv.DictReader(f)):
+            assert all(r["ours"] == "no bifurcation found" for r in edges)
     for r, (lo, hi) in zip([r for r in rows if r["figure"] == "Fig. 4"], paper.ALPHA_BANDS):
         inside = (values >= lo) & (values <= hi)
         assert r["reading"].startswith(f"{nonper[inside].mean():.0%} of the {inside.sum()} values")
@@ -105,7 +117,7 @@ def test_only_runs_a_subset_and_the_report_says_what_is_missing(tmp_path):
     assert reproduce.main(["--fidelity", "smoke", "--only", "fig7,fig6", "--out", str(tmp_path)]) == 0
     assert sorted(p.name for p in (tmp_path / "cache").iterdir()) == ["fig6", "fig7"]
     meta, rows = _claims(tmp_path)
-    assert sorted(meta["absent"]) == ["fig3", "fig4", "fig5", "lyapunov"] and rows == []
+    assert sorted(meta["absent"]) == ["fig3", "fig4", "fig5", "lyapunov", "orbits_alpha", "orbits_f"] and rows == []
     assert "--only fig3` makes it" in (tmp_path / "REPORT.md").read_text()
 
 
@@ -144,7 +156,7 @@ def test_an_interrupted_sweep_stage_resumes_bit_for_bit(smoke, tmp_path, capsys)
 
 def test_every_stage_output_names_the_command_that_made_it(smoke):
     data = {"fig3": "sweep.npz", "fig4": "bifurcation.npz", "fig5": "lyapunov_alpha.npz",
-            "fig6": "poincare.npz", "fig7": "timeresponse.npz"}
+            "fig6": "poincare.npz", "fig7": "timeresponse.npz", "orbits_f": "branch.npz", "orbits_alpha": "branch.npz"}
     for name in stages.STAGES:
         folder = smoke / "cache" / name
         record = json.loads((folder / "stage.json").read_text())

@@ -8,9 +8,10 @@ runs per RK4 step anywhere here.
 
 from .batch import Systems, batch_of, broadcast_runs, diverged, warning_counts
 from .linear import linearize, natural_frequencies
-from .periodmap import FD_EPS, FD_SCALE, LockstepPeriodMaps, MujocoTangent, PeriodMap, period_map, tangent_map
+from .periodmap import (FD_EPS, FD_SCALE, LockstepPeriodMaps, MujocoTangent, ParameterTangent, PeriodMap, period_map,
+                        tangent_map)
 from .rollout import StrobeResult, Trajectory, simulate, strobe
 
-__all__ = ["FD_EPS", "FD_SCALE", "LockstepPeriodMaps", "MujocoTangent", "PeriodMap", "StrobeResult", "Systems",
+__all__ = ["FD_EPS", "FD_SCALE", "LockstepPeriodMaps", "MujocoTangent", "ParameterTangent", "PeriodMap", "StrobeResult", "Systems",
            "Trajectory", "batch_of", "broadcast_runs", "diverged", "linearize", "natural_frequencies",
            "period_map", "simulate", "strobe", "tangent_map", "warning_counts"]

@@ -15,15 +15,17 @@ Lyapunov exponents are its exponents. States are public (14,): q then qdot.
 
 from __future__ import annotations
 
+import math
 from typing import Sequence
 
 import numpy as np
 
 from analysis.validate import number
 
-from ..model import DivergenceError, ParameterError, Params, Road, describe
+from ..model import (DivergenceError, ParameterError, Params, Road, describe, public_from_qpos, qpos_from_public,
+                     timestep_for)
 from . import callback
-from .batch import Systems, broadcast_runs
+from .batch import Systems, batch_of, broadcast_runs, diverged, warning_counts
 
 #: finite-difference step of the MuJoCo tangent map, relative to FD_SCALE (see docs/lyapunov.md:
 #: measured against the exact derivative of the RK4 map, the error is smallest near 1e-6)
@@ -182,3 +184,63 @@ class MujocoTangent:
 def tangent_map(params=None, road=None, **kw) -> MujocoTangent:
     """The MuJoCo FD tangent map of one period as `tangent_step` (see MujocoTangent)."""
     return MujocoTangent(params, road, **kw)
+
+
+class ParameterTangent:
+    """`tangent(x, p) -> (y, Jx, Jp)` for analysis.continuation: one forcing period of MuJoCo from
+    phase 0 (t = 0) with the parameter `param` (a Road field A, f, alpha, beta or a Params field)
+    set to p, and its Jacobians by centred finite differences: D_x P as MujocoTangent
+    (h_j = eps FD_SCALE[j]) and D_p P with the step eps_p max(|p|, 1) in p's units. The 29 + 2
+    simulations of one call run in one batch. A run that diverges raises DivergenceError."""
+
+    def __init__(self, params: Params | None, road: Road | None, param: str, *, kinematics: str = "paper",
+                 steps_per_period: int | None = None, threads: int = 0, eps: float = FD_EPS, eps_p: float = 1e-6,
+                 model_path=None):
+        self.params, self.road = params or Params(), road or Road()
+        if param not in self.road.asdict() and param not in self.params.asdict():
+            raise ParameterError("param", param, "a Road or Params field")
+        self.param, self.kinematics, self.spp, self.threads = param, kinematics, steps_per_period, threads
+        self.h = number("eps", eps, 0.0, 1e-2, lo_open=True) * FD_SCALE
+        self.eps_p = number("eps_p", eps_p, 0.0, 1e-2, lo_open=True)
+        self.model_path = model_path
+        self.calls = 0
+
+    def at(self, p: float) -> tuple[Params, Road]:
+        """The Params and Road with the parameter set to p (a phase angle taken modulo 360 deg)."""
+        p = float(p)
+        if self.param in ("alpha", "beta"):
+            p = math.remainder(p, 360.0)
+        if self.param in self.road.asdict():
+            return self.params, self.road.replace(**{self.param: p})
+        return self.params.replace(**{self.param: p}), self.road
+
+    def __call__(self, x, p):
+        x = np.asarray(x, float)
+        if x.shape != (14,) or not np.all(np.isfinite(x)):
+            raise ParameterError("x", x.shape, "a finite state of shape (14,)")
+        hp = self.eps_p * max(abs(float(p)), 1.0)
+        try:
+            runs = [self.at(p)] * 29 + [self.at(p + hp), self.at(p - hp)]
+        except ParameterError as e:  # a continuation step past the parameter's range: a failed map
+            raise DivergenceError(f"{self.param} = {p:g} is outside its range: {e}") from None
+        dts = [timestep_for(pr, rd, self.spp) for pr, rd in runs]
+        spp = int(round(runs[0][1].period / dts[0]))
+        b = batch_of([(pr, rd, self.kinematics, dt) for (pr, rd), dt in zip(runs, dts)], threads=self.threads,
+                     model_path=self.model_path)
+        E = np.diag(self.h)
+        X = np.vstack([x[None], x + E, x - E, x[None], x[None]])
+        b.bind("qpos")[:] = qpos_from_public(X[:, :7])
+        b.bind("qvel")[:] = qpos_from_public(X[:, 7:])
+        b.bind("time")[:] = 0.0
+        before = warning_counts(b)
+        with callback.installed():
+            b.step(nstep=spp)
+        dts = np.array(dts)
+        if diverged(b, before, t_end=spp * dts, timestep=dts).any():
+            raise DivergenceError(f"the period map diverged at {self.param} = {p:g}: {describe(*runs[0])}",
+                                  values=describe(*runs[0]))
+        Y = np.concatenate([public_from_qpos(b.bind("qpos")[:]), public_from_qpos(b.bind("qvel")[:])], axis=1)
+        self.calls += 1
+        Jx = (Y[1:15] - Y[15:29]).T / (2 * self.h)
+        Jp = (Y[29] - Y[30]) / (2 * hp)
+        return Y[0], Jx, Jp

@@ -8,6 +8,7 @@ computed at this fidelity).
 from __future__ import annotations
 
 import csv
+import math
 import dataclasses
 import json
 from pathlib import Path
@@ -228,7 +229,14 @@ def lyapunov_claims(folder: Path) -> list[Claim]:
     return out
 
 
-def claims_for(stage: str, folder: Path) -> list[Claim]:
+def claims_for(stage: str, folder: Path, others: dict | None = None) -> list[Claim]:
+    """The claims of one stage from its folder; others: the folders of the other stages in this
+    report (the orbits_f rows name our sweep's nearest jump when fig3 is there)."""
+    others = others or {}
+    if stage == "orbits_f":
+        return jump_claims(folder, others.get("fig3"))
+    if stage == "orbits_alpha":
+        return band_edge_claims(folder)
     if stage == "fig3":
         return sweep_claims(folder)
     if stage == "fig4":
@@ -238,3 +246,119 @@ def claims_for(stage: str, folder: Path) -> list[Claim]:
     if stage == "lyapunov":
         return lyapunov_claims(folder)
     return []
+
+
+#: a jump of Fig. 3 (Hz) or an edge of a Fig. 4 band (deg) counts as explained by a bifurcation of
+#: the continued orbits within the margins the brute-force claims use
+ORBIT_MATCH_HZ, ORBIT_MATCH_DEG = MATCH_TOL, 2 * BAND_GAP_DEG
+_KIND_NAMES = {"fold": "fold", "period-doubling": "period doubling", "neimark-sacker": "Neimark-Sacker",
+               "branch-point": "branch point"}
+
+
+def bifurcation_rows(folder: Path) -> list[dict]:
+    """The located bifurcations of a continuation stage (bifurcations.csv), values as floats."""
+    rows = read_csv(folder / "bifurcations.csv")
+    for r in rows:
+        r["value"] = float(r["value"])
+    return rows
+
+
+def describe_bifurcation(r: dict, unit: str) -> str:
+    torus = f", torus {float(r['torus_freq_hz']):.3g} Hz" if r["torus_freq_hz"] else ""
+    mu = complex(float(r["mu_re"]), float(r["mu_im"]))
+    return (f"{_KIND_NAMES.get(r['kind'], r['kind'])} of the period-{r['branch_period']} orbit at {r['value']:.4f} "
+            f"{unit} (mu = {mu.real:.3f}{mu.imag:+.3f}i{torus})")
+
+
+def _stability_beside(folder: Path, value: float, width: float) -> str:
+    """Whether the period-1 orbit is stable just below and just above value (branch.npz)."""
+    with np.load(folder / "branch.npz") as z:
+        v, st, per = z["values"], z["stable"], z["period"]
+    words = []
+    for side, sel in (("below", (v < value) & (v > value - width)), ("above", (v > value) & (v < value + width))):
+        sel &= per == 1
+        if sel.any():
+            frac = st[sel].mean()
+            words.append(f"{'stable' if frac == 1 else 'unstable' if frac == 0 else 'partly stable'} {side}")
+    return " and ".join(words) if words else "no period-1 points beside it"
+
+
+def jump_claims(folder: Path, sweep_folder: Path | None = None) -> list[Claim]:
+    """Issue 11: each jump of Fig. 3 (paper.FEATURES) against the nearest fold of the orbits
+    continued in f (stage orbits_f), and the nearest bifurcation of any kind when that is closer."""
+    rows = bifurcation_rows(folder)
+    meta = npz_meta(folder / "branch.npz")
+    lo, hi = sorted((meta["start"], *meta["stops"]))[::len(meta["stops"])]
+    ours_jumps = read_csv(sweep_folder / "jumps.csv") if sweep_folder is not None else []
+    jumps: dict = {}
+    for d, c, kind, f_lo, _, _ in paper.FEATURES:
+        if kind == "jump":
+            jumps.setdefault((d, f_lo), []).append(c)
+    out = []
+    for (d, f), coords in sorted(jumps.items(), key=lambda x: x[0][1]):
+        claim = f"{_direction(d)}: the jump at {f:g} Hz ({', '.join(coords)}) is a fold of the periodic orbit"
+        if not lo <= f <= hi:
+            out.append(Claim("Fig. 3 / orbits", claim, f"{f:g} Hz", f"not continued ({lo:g}-{hi:g} Hz)",
+                             "not computed", "outside the continued range", "outside"))
+            continue
+        folds = [r for r in rows if r["kind"] == "fold"]
+        near_fold = min(folds, key=lambda r: abs(r["value"] - f)) if folds else None
+        near_any = min(rows, key=lambda r: abs(r["value"] - f)) if rows else None
+        if near_fold is not None and abs(near_fold["value"] - f) <= ORBIT_MATCH_HZ:
+            ours, diff = describe_bifurcation(near_fold, "Hz"), f"{near_fold['value'] - f:+.3f} Hz"
+            reading = "a stable orbit ends at a fold (mu = +1): the sweep must jump to another attractor"
+            if near_any is not near_fold and abs(near_any["value"] - f) < abs(near_fold["value"] - f):
+                reading += (f"; nearer still: {describe_bifurcation(near_any, 'Hz')}, "
+                            f"{near_any['value'] - f:+.3f} Hz")
+            status = "agrees"
+        elif near_any is not None and abs(near_any["value"] - f) <= ORBIT_MATCH_HZ:
+            ours, diff = describe_bifurcation(near_any, "Hz"), f"{near_any['value'] - f:+.3f} Hz"
+            reading = (f"no fold within {ORBIT_MATCH_HZ:g} Hz"
+                       + (f" (nearest at {near_fold['value']:.4f} Hz)" if near_fold else "")
+                       + f": the jump sits at a {_KIND_NAMES[near_any['kind']]} instead, where the orbit loses "
+                         "stability to a " + ("period-2 orbit" if near_any["kind"] == "period-doubling" else
+                                              "torus (beating)" if near_any["kind"] == "neimark-sacker" else
+                                              "nearby orbit"))
+            status = "close"
+        else:
+            ours = ("no bifurcation within " f"{ORBIT_MATCH_HZ:g} Hz" + (f"; nearest: {describe_bifurcation(near_any, 'Hz')}"
+                                                                         if near_any else ""))
+            diff = f"{near_any['value'] - f:+.3f} Hz" if near_any else "no bifurcation found"
+            reading = ("the continued orbits do not explain this jump: the sweep leaves a branch that was not "
+                       "continued (another period-1 branch, or a period-k orbit) or the paper's jump is elsewhere")
+            status = "differs"
+        if ours_jumps:
+            mids = [0.5 * (float(j["f_before"]) + float(j["f_after"])) for j in ours_jumps if j["direction"] == d]
+            if mids:
+                m = min(mids, key=lambda x: abs(x - f))
+                reading += f"; our sweep's nearest {d} jump: {m:.4g} Hz"
+        out.append(Claim("Fig. 3 / orbits", claim, f"{f:g} Hz", ours, diff, reading, status))
+    return out
+
+
+def band_edge_claims(folder: Path) -> list[Claim]:
+    """Issue 11: each edge of a chaotic alpha band of Fig. 4 (paper.ALPHA_BANDS; 0 and 360 deg are
+    the same phase, not edges) against the nearest bifurcation of the orbits continued in alpha
+    (stage orbits_alpha), with the period-1 orbit's stability on either side."""
+    rows = bifurcation_rows(folder)
+    out = []
+    for lo, hi in paper.ALPHA_BANDS:
+        for e, side in ((lo, "start"), (hi, "end")):
+            if e in (0.0, 360.0):
+                continue
+            claim = f"the chaotic band {lo:g}-{hi:g} deg {side}s at {e:g} deg: a bifurcation of the periodic orbit"
+            if not rows:
+                out.append(Claim("Fig. 4 / orbits", claim, f"{e:g} deg", "no bifurcation found", "none",
+                                 "the continued branch has no located bifurcation", "differs"))
+                continue
+            r = min(rows, key=lambda r: abs(math.remainder(r["value"] - e, 360.0)))
+            delta = math.remainder(r["value"] - e, 360.0)
+            beside = _stability_beside(folder, r["value"], 3.0)
+            ok = abs(delta) <= ORBIT_MATCH_DEG
+            reading = (f"the period-1 orbit is {beside}"
+                       + ("" if ok else f"; no bifurcation within {ORBIT_MATCH_DEG:g} deg of the paper's edge"))
+            if ok and r["kind"] == "neimark-sacker":
+                reading += ": it loses stability to a torus (quasi-periodic motion) that breaks up into the chaos"
+            out.append(Claim("Fig. 4 / orbits", claim, f"{e:g} deg", describe_bifurcation(r, "deg"),
+                             f"{delta:+.2f} deg", reading, "agrees" if ok else "differs"))
+    return out

@@ -189,3 +189,183 @@ def lyapunov_scan(values, lam, err, labels, strobe_zs, param: str, meta: dict) -
                  + ("" if param == "alpha" else f", alpha = {road['alpha']:g} deg"), fontsize=10)
     fig.tight_layout()
     return fig
+
+
+_SPECIAL_LABELS = {"fold": "LP", "period-doubling": "PD", "neimark-sacker": "NS", "branch-point": "BP"}
+
+
+def read_overlay(path) -> dict:
+    """Brute-force points to draw under branches: a sweep.npz (Fig. 3: max|x| up and down) or a
+    bifurcation.npz (Fig. 4: strobe points per value); a ParameterError naming --overlay otherwise."""
+    from ..model import ParameterError
+
+    try:
+        with np.load(path) as z:
+            if {"f", "amp", "directions"} <= set(z.files):
+                return dict(kind="sweep", f=z["f"], amp=z["amp"], done=int(z["f"].shape[1]))
+            if {"values", "q", "param"} <= set(z.files):
+                return dict(kind="bifurcation", values=z["values"], q=z["q"], param=str(z["param"]))
+    except Exception as e:  # noqa: BLE001 - a missing, truncated or foreign file
+        raise ParameterError("--overlay", str(path), "a sweep.npz or bifurcation.npz", type(e).__name__) from None
+    raise ParameterError("--overlay", str(path), "a sweep.npz (keys f, amp) or bifurcation.npz (keys values, q)",
+                         "it has neither")
+
+
+def branches(pts: dict, amp, rows, param: str, meta: dict, overlay: dict | None = None) -> Figure:
+    """Continued branches: max|x| over the orbit (or, over a Fig. 4 overlay, the orbit's strobe
+    point) of z_s and theta against the parameter; stable solid, unstable dashed; LP/PD/NS marks."""
+    coords = ("z_s", "theta")
+    strobe_y = overlay is not None and overlay["kind"] == "bifurcation"
+    fig = Figure(figsize=(10, 7.5), layout="constrained")
+    axes = fig.subplots(len(coords), 1, sharex=True)
+    for ax, c in zip(axes, coords):
+        j = COORDINATES.index(c)
+        if overlay is not None and overlay["kind"] == "sweep":
+            for d, (mk, name) in enumerate((("^", "sweep up"), ("v", "sweep down"))):
+                ax.plot(overlay["f"][d], overlay["amp"][d, :, j], mk, ms=2.5, color=("0.55", "0.75")[d], label=name)
+        elif strobe_y:
+            ov = overlay
+            ax.plot(np.repeat(ov["values"], ov["q"].shape[1]), ov["q"][:, :, j].ravel(), ",", color="0.6",
+                    label="strobe points from rest")
+        y = pts["x"][:, j] if strobe_y else amp[:, j]
+        for b in np.unique(pts["branch"]):
+            sel = np.flatnonzero(pts["branch"] == b)
+            v, yy, st = pts["values"][sel], y[sel], pts["stable"][sel]
+            cuts = np.flatnonzero(np.diff(st.astype(int))) + 1
+            for lo, hi in zip(np.r_[0, cuts], np.r_[cuts, len(sel)]):
+                hi2 = min(hi + 1, len(sel))  # join the pieces
+                ax.plot(v[lo:hi2], yy[lo:hi2], "-" if st[lo] else "--", lw=1.2,
+                        color=f"C{int(pts['period'][sel[0]]).bit_length() - 1}")
+        for kind, _, value, *_rest in rows:
+            ax.axvline(float(value), color="tab:red", lw=0.6, ls=":")
+            ax.text(float(value), 1.0, _SPECIAL_LABELS.get(kind, kind), transform=ax.get_xaxis_transform(),
+                    ha="center", va="bottom", fontsize=8, color="tab:red")
+        ax.set_ylabel(f"{c} at t = kT [{UNITS[c]}]" if strobe_y else f"max|{c}| over the orbit [{UNITS[c]}]")
+        if overlay is not None:
+            ax.legend(loc="upper right", fontsize=8, markerscale=3)
+    axes[-1].set_xlabel(f"{param} [{PARAM_UNITS[param]}]")
+    r = meta["road"]
+    fixed = ", ".join(f"{k} = {r[k]:g} {PARAM_UNITS[k]}" for k in ("A", "f", "alpha", "beta") if k != param)
+    fig.suptitle(f"Periodic orbits continued in {param} ({fixed})\nstable solid, unstable dashed; colour = orbit "
+                 "period 1, 2, 4, ...; LP fold, PD period doubling, NS Neimark-Sacker", fontsize=10)
+    return fig
+
+
+def wolf_study(car_bits, car_ok, car_reasonable, coords, paper_bits, lambda1_bits, lorenz_nats, lorenz_ok,
+               lorenz_reasonable, lorenz_signals, lorenz_target, meta: dict) -> Figure:
+    """The Wolf sensitivity study (docs/wolf-study.md): per coordinate, every estimate over the
+    settings grid (reasonable settings in colour, the others grey; bar: 5-95 % and quartiles of the
+    reasonable ones, white tick: median), the paper's value (red diamond) and the system's lambda1
+    (dashed); beside it the same for Lorenz x, y, z against its known 0.906 per time unit."""
+    fig = Figure(figsize=(11, 5))
+    a1, a2 = fig.subplots(1, 2, gridspec_kw={"width_ratios": [7, 3]})
+    rng = np.random.default_rng(0)
+
+    def strip(ax, values, ok, reasonable, names):
+        for j in range(len(names)):
+            for sel, col, z in ((ok[:, j] & ~reasonable, "0.65", 1), (ok[:, j] & reasonable, "tab:blue", 2)):
+                v = values[sel, j]
+                ax.plot(j + rng.uniform(-0.3, 0.3, v.size), v, ".", ms=2.5, color=col, alpha=0.6, zorder=z)
+            v = values[ok[:, j] & reasonable, j]
+            if v.size:
+                p05, p25, p50, p75, p95 = np.percentile(v, [5, 25, 50, 75, 95])
+                ax.plot([j + 0.38] * 2, [p05, p95], color="k", lw=1, zorder=3)
+                ax.plot([j + 0.38] * 2, [p25, p75], color="k", lw=4, zorder=3)
+                ax.plot([j + 0.38], [p50], "_", color="w", ms=6, mew=1.5, zorder=4)
+        ax.set_xticks(range(len(names)), names)
+        ax.set_xlim(-0.6, len(names) - 0.4)
+
+    strip(a1, np.asarray(car_bits), np.asarray(car_ok), np.asarray(car_reasonable), coords)
+    a1.plot(range(len(coords)), paper_bits, "D", color="tab:red", ms=6, zorder=5, label="paper (Wolf, t = 200-1700 s)")
+    a1.axhline(lambda1_bits, color="k", ls="--", lw=1, label=f"system lambda1 = {lambda1_bits:.3f} bits/s (same window)")
+    a1.set_yscale("symlog", linthresh=1e-3, linscale=0.3)
+    finite = np.asarray(car_bits)[np.asarray(car_ok)]
+    a1.set_ylim(bottom=min(-0.05, 1.5 * float(finite.min())) if finite.size else -0.05)
+    a1.set_ylabel("Wolf estimate [bits/s]")
+    a1.set_title(f"(a) the car, alpha = {meta['road']['alpha']:g} deg, t = {meta['window_s'][0]:g}-"
+                 f"{meta['window_s'][1]:g} s: {len(car_bits)} settings", loc="left", fontsize=10)
+    a1.legend(handles=[Line2D([], [], ls="", marker=".", color="tab:blue", label="reasonable settings"),
+                       Line2D([], [], ls="", marker=".", color="0.65", label="other settings"),
+                       *a1.get_legend_handles_labels()[0]], fontsize=8, loc="upper center",
+               bbox_to_anchor=(0.5, -0.08), ncol=4, frameon=False)
+    strip(a2, np.asarray(lorenz_nats), np.asarray(lorenz_ok), np.asarray(lorenz_reasonable), lorenz_signals)
+    a2.axhline(lorenz_target, color="k", ls="--", lw=1, label=f"lambda1 = {lorenz_target:g}")
+    a2.set_ylabel("Wolf estimate [nats per time unit]")
+    a2.set_title(f"(b) Lorenz: {len(lorenz_nats)} settings", loc="left", fontsize=10)
+    a2.legend(fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.08), frameon=False)
+    fig.suptitle(f"Wolf's method over a grid of its settings ({meta['fidelity']} fidelity)", fontsize=10)
+    fig.tight_layout()
+    return fig
+
+
+def chaosmap(x, y, lambda1, label, period, meta: dict, branches=("none",)) -> Figure:
+    """A 2-D chaos map (python -m fullcar_mj.chaosmap): per branch (nb), lambda1 (nb, ny, nx) with a
+    diverging colour map centred on 0, and the label/period map (label codes of jobs.scan.LABEL_CODES,
+    period k of periodic points); x, y = (name, values). The lines of the paper's Fig. 4 (alpha
+    scanned at f = 3.2 Hz) and Fig. 3 (f swept at alpha = 58 deg) are drawn where they cross the grid."""
+    from matplotlib import colormaps
+    from matplotlib.colors import BoundaryNorm, ListedColormap, TwoSlopeNorm
+
+    from ..model import Road
+
+    (xname, xs), (yname, ys) = x, y
+    lambda1, label, period = (np.asarray(a).reshape(-1, len(ys), len(xs)) for a in (lambda1, label, period))
+    nb = lambda1.shape[0]
+    fig = Figure(figsize=(13, 4.6 * nb + 0.8), layout="constrained")
+    axes = np.asarray(fig.subplots(nb, 2, squeeze=False))
+    # categories of the label/period panel: not computed, periodic k = 1, 2, 3, 4, 5-16, periodic
+    # (lambda1 < 0, k not found), quasi-periodic, chaotic, divergent
+    names = ("not computed", "period 1", "period 2", "period 3", "period 4", "period 5-16",
+             "periodic (lambda1 < 0, k not found)", "quasi-periodic", "chaotic", "divergent")
+    colours = ("white", "#c6dbef", "#6baed6", "#2171b5", "#08306b", "#6a51a3", "#9ecae1", "tab:orange",
+               "tab:red", "k")
+    cat = np.select([label == 1, label == 2, label == 3, label == 4], [
+        np.where(period == 0, 6, np.clip(period, 1, 5)), 7, 8, 9], 0)
+    lam = np.where(np.isfinite(lambda1), lambda1, np.nan)
+    span = max(np.nanmax(np.abs(lam)) if np.isfinite(lam).any() else 1.0, 1e-6)
+    norm = TwoSlopeNorm(vcenter=0.0, vmin=-span, vmax=span)
+    cmap = ListedColormap(colours)
+    road = meta.get("road", {})
+    sweep = paper.SWEEP_PROTOCOL
+    fig4 = Road()  # the model's defaults are Fig. 4's setting (f = 3.2 Hz, A, beta)
+    lines = (("Fig. 4", "alpha", {"f": fig4.f, "A": fig4.A, "beta": fig4.beta}),
+             ("Fig. 3", "f", {k: sweep[k] for k in ("alpha", "A", "beta")}))
+
+    def paper_lines(ax):
+        for name, varied, fixed in lines:
+            for axis, (other, values) in (("x", (yname, ys)), ("y", (xname, xs))):
+                scanned = xname if axis == "x" else yname
+                if scanned != varied or other not in fixed or not values[0] <= fixed[other] <= values[-1]:
+                    continue
+                if any(k != other and not np.isclose(road.get(k, v), v) for k, v in fixed.items()):
+                    continue
+                v = fixed[other]
+                text = f"{name}: {other} = {v:g} {PARAM_UNITS.get(other, '')}"
+                (ax.axhline if axis == "x" else ax.axvline)(v, color="k", ls="--" if name == "Fig. 4" else ":",
+                                                            lw=1.4, label=text)
+
+    for b in range(nb):
+        a1, a2 = axes[b]
+        m = a1.pcolormesh(xs, ys, lam[b], cmap=colormaps["RdBu_r"].with_extremes(bad="0.8"), norm=norm,
+                          shading="nearest", rasterized=True)
+        fig.colorbar(m, ax=a1, label="lambda1 [1/s]  (grey: not computed or diverged)")
+        a2.pcolormesh(xs, ys, cat[b], cmap=cmap, norm=BoundaryNorm(np.arange(len(names) + 1) - 0.5, len(names)),
+                      shading="nearest", rasterized=True)
+        handles = [Patch(facecolor=c, edgecolor="0.5", label=f"{n} ({int((cat[b] == i).sum())})")
+                   for i, (n, c) in enumerate(zip(names, colours)) if (cat[b] == i).any()]
+        for ax, title in ((a1, "largest Lyapunov exponent"), (a2, "label and period")):
+            paper_lines(ax)
+            ax.set_xlabel(f"{xname} [{PARAM_UNITS.get(xname, 'SI')}]")
+            ax.set_ylabel(f"{yname} [{PARAM_UNITS.get(yname, 'SI')}]")
+            branch = "" if branches[b] == "none" else f" ({branches[b]})"
+            ax.set_title(f"({'ab'[ax is a2]}{b + 1 if nb > 1 else ''}) {title}{branch}", loc="left", fontsize=10)
+        a2.legend(handles=handles + a2.get_legend_handles_labels()[0], fontsize=7, loc="upper left",
+                  bbox_to_anchor=(1.01, 1.0), frameon=False)
+        if a1.get_legend_handles_labels()[0]:
+            a1.legend(fontsize=7, loc="lower right", framealpha=0.8)
+    fixed = ", ".join(f"{k} = {road[k]:g} {PARAM_UNITS[k]}" for k in ("A", "f", "alpha", "beta")
+                      if k in road and k not in (xname, yname))
+    start = "from rest" if meta.get("follow", "none") == "none" else f"followed {meta['follow']} along {meta['follow_axis']}"
+    fig.suptitle(f"Chaos map over {xname} x {yname}: {fixed}; {meta.get('periods')} forcing cycles {start}, "
+                 f"lambda1 over {meta.get('lyapunov_periods')} more; {len(xs)} x {len(ys)} points", fontsize=10)
+    return fig

@@ -12,7 +12,9 @@ from pathlib import Path
 import numpy as np
 
 from . import output
-from .claims import BAND_GAP_DEG, CLAIM_HEADER, NONPERIODIC, bands, format_bands, claims_for, read_csv
+from . import figures
+from .claims import (BAND_GAP_DEG, CLAIM_HEADER, NONPERIODIC, bands, bifurcation_rows, claims_for,
+                     describe_bifurcation, format_bands, read_csv)
 from .stages import FIDELITY_NOTES, REPORT_ORDER, ROOT, STAGES, npz_meta
 
 
@@ -60,6 +62,16 @@ def _our_figure_note(name: str, folder: Path) -> str:
         with np.load(folder / "timeresponse.npz") as z:
             t = z["t"]
         return f"t = {t[0]:g}-{t[-1]:g} s of the run from rest (the paper's window is not stated)."
+    if name in ("orbits_f", "orbits_alpha"):
+        m = npz_meta(folder / "branch.npz")
+        unit = "Hz" if m["param"] == "f" else "deg"
+        rows = bifurcation_rows(folder)
+        found = "; ".join(describe_bifurcation(r, unit) for r in sorted(rows, key=lambda r: r["value"])) or "none"
+        ends = ", ".join(f"period {b['period']}: {b['points']} points, {b['stop_reason']}" for b in m["branches"])
+        return (f"pseudo-arclength continuation of the period-1 orbit in {m['param']} from {m['start']:g} to "
+                f"{', '.join(f'{s:g}' for s in m['stops'])} {unit} ({ends}; {m['wall_s']:.0f} s); |P(x) - x| <= "
+                f"{m['tolerances']['residual']:g}, bifurcations located to {m['tolerances']['locate']:g} {unit}. "
+                f"Bifurcations: {found} (docs/continuation.md).")
     res = json.loads((folder / "lyapunov.json").read_text())
     sp = res.get("spectrum")
     line = (f"lambda1 = {res['lambda1']:.4f} +- {res['lambda1_err']:.4f} 1/s over {res['duration_s']:g} s after "
@@ -72,6 +84,24 @@ def _our_figure_note(name: str, folder: Path) -> str:
 
 def _copy(src: Path, dst: Path) -> Path:
     return output.save_bytes(dst, Path(src).read_bytes())
+
+
+#: the continuation stages are drawn over the brute-force points of the figure they explain
+ORBIT_OVERLAYS = {"orbits_f": ("fig3", "sweep.npz"), "orbits_alpha": ("fig4", "bifurcation.npz")}
+ORBIT_ABOUT = ("the periodic orbit itself, stable or not, continued through the parameter (Newton on the "
+               "period map and pseudo-arclength), with its Floquet multipliers: the folds where Fig. 3 "
+               "jumps and the bifurcations that bound Fig. 4's chaotic bands. Drawn over the brute-force "
+               "points of that figure when its stage is in this report.")
+
+
+def _branches_over(folder: Path, overlay: Path, dst: Path) -> Path:
+    with np.load(folder / "branch.npz") as z:
+        meta = output.load_meta(z)
+        pts = {k: z[k] for k in ("values", "x", "multipliers", "stable", "period", "branch")}
+        amp = z["amplitude"]
+    rows = [list(r.values()) for r in read_csv(folder / "bifurcations.csv")]
+    fig = figures.branches(pts, amp, rows, meta["param"], meta, figures.read_overlay(overlay))
+    return output.save_figure(fig, dst, {**meta, "overlay": str(overlay)})
 
 
 def write_report(out: Path, fidelity: str, records: dict, command: str, total_wall: float) -> dict:
@@ -87,9 +117,16 @@ def write_report(out: Path, fidelity: str, records: dict, command: str, total_wa
             sections.append(f"### {st.title}\n\nNot run: `python -m fullcar_mj.reproduce --fidelity {fidelity} "
                             f"--only {name}` makes it.\n")
             continue
-        png = _copy(folder / st.outputs[0], out / f"{name}.png")
-        claims += claims_for(name, folder)
-        sections.append(f"### {st.title}\n\n![{name}]({png.name})\n\n*The paper:* {st.paper_figure}\n\n"
+        others = {k: out / "cache" / k for k in records}
+        over = ORBIT_OVERLAYS.get(name)
+        if over is not None and over[0] in records:  # the branches over the brute-force figure's points
+            png = _branches_over(folder, others[over[0]] / over[1], out / f"{name}.png")
+        else:
+            png = _copy(folder / st.outputs[0], out / f"{name}.png")
+        claims += claims_for(name, folder, others)
+        about = (f"*The paper:* {st.paper_figure}" if st.paper_figure else
+                 "*Not in the paper:* " + ORBIT_ABOUT)
+        sections.append(f"### {st.title}\n\n![{name}]({png.name})\n\n{about}\n\n"
                         f"*Here:* {_our_figure_note(name, folder)}\n")
         stage_rows.append([name, f"`{rec['command']}`", f"{rec['wall_s']:.1f}", "cached" if rec["cached"] else "ran"])
     counts = {k: sum(c.status == k for c in claims) for k in ("agrees", "close", "differs", "missing", "outside")}
@@ -133,7 +170,11 @@ def write_report(out: Path, fidelity: str, records: dict, command: str, total_wa
         "analysis.frequency_response.find_jumps, regions by the period of the stroboscopic points); the alpha bands from "
         "the label of every alpha of Fig. 4 (analysis.classify with lambda1): non-periodic (chaotic or "
         f"quasi-periodic) values at most {BAND_GAP_DEG:g} deg apart form one band, as a short periodic window "
-        "does not split the paper's bands (Fig. 5 shows such windows inside 38-136 deg).",
+        "does not split the paper's bands (Fig. 5 shows such windows inside 38-136 deg). The *orbits* rows set "
+        "each of the paper's jumps against the nearest fold of the period-1 orbit continued in f (within "
+        "0.15 Hz: agrees; another bifurcation within 0.15 Hz: close) and each band edge against the nearest "
+        f"bifurcation of the orbit continued in alpha (within {2 * BAND_GAP_DEG:g} deg: agrees), from "
+        "`cache/orbits_*/bifurcations.csv` ([docs/continuation.md](" + docs + "/continuation.md)).",
         "",
         "## Modelling and method decisions that could explain differences",
         "",

@@ -40,8 +40,8 @@ class Stage:
 
     @property
     def paper_figure(self) -> str:
-        """What the paper's figure shows (paper.FIGURES)."""
-        return paper.FIGURES[self.name]
+        """What the paper's figure shows (paper.FIGURES; empty for a stage beyond the paper)."""
+        return paper.FIGURES.get(self.name, "")
 
     def main(self, argv: list[str]) -> int:
         return importlib.import_module(self.job).main(argv)
@@ -53,6 +53,7 @@ _CORE = ("models/fullcar.xml", "fullcar_mj/model/*.py", "fullcar_mj/engine/*.py"
          "fullcar_mj/jobs/cli.py", "analysis/validate.py")
 _LYAP = ("fullcar_mj/jobs/exponents.py", "analysis/exponents.py", "analysis/classify.py",
          "analysis/periodicity.py")
+_ORBITS = ("fullcar_mj/continuation.py", "fullcar_mj/jobs/orbits.py", "analysis/continuation.py")
 
 STAGES = {
     "fig3": Stage("fig3", "Fig. 3: frequency response, f increasing and decreasing", "fullcar_mj.sweep",
@@ -69,10 +70,20 @@ STAGES = {
                   ("fullcar_mj/timeresponse.py",), ("timeresponse.png", "timeresponse.npz")),
     "lyapunov": Stage("lyapunov", "Lyapunov exponents at alpha = 58 deg", "fullcar_mj.lyapunov",
                       ("fullcar_mj/lyapunov.py", "fullcar_mj/jobs/paper.py") + _LYAP, ("lyapunov.png", "lyapunov.json")),
+    "orbits_f": Stage("orbits_f", "Beyond the paper: the period-1 orbit continued in f at alpha = 58 deg",
+                      "fullcar_mj.continuation", _ORBITS, ("branch.png", "branch.npz", "bifurcations.csv")),
+    "orbits_alpha": Stage("orbits_alpha", "Beyond the paper: the period-1 orbit continued in alpha at f = 3.2 Hz",
+                          "fullcar_mj.continuation", _ORBITS, ("branch.png", "branch.npz", "bifurcations.csv")),
 }
 #: cheap stages first, so that an interrupted long run has the most figures
-RUN_ORDER = ("fig7", "fig6", "lyapunov", "fig4", "fig5", "fig3")
-REPORT_ORDER = ("fig3", "fig4", "fig5", "fig6", "fig7", "lyapunov")
+RUN_ORDER = ("fig7", "fig6", "lyapunov", "orbits_alpha", "fig4", "fig5", "orbits_f", "fig3")
+REPORT_ORDER = ("fig3", "fig4", "fig5", "fig6", "fig7", "lyapunov", "orbits_f", "orbits_alpha")
+#: the continuation stages' settings: the period-1 orbit of Fig. 4's periodic window at alpha = 180
+#: continued both ways round (f = 3.2 Hz), and the one of Fig. 3's low-frequency end from 2.5 Hz
+#: (alpha = 58 deg), period doublings followed; the same at every fidelity but smoke (a
+#: continuation has no coarser grid: its steps adapt to the branch)
+_ORBITS_ALPHA = ["--param", "alpha", "--start", "180", "--stop", "360", "--stop", "0", "--switch"]
+_ORBITS_F = ["--param", "f", "--start", "2.5", "--stop", "6", "--switch"]
 
 #: the arguments of each stage's job, per fidelity (road and vehicle: the jobs' defaults, the paper's)
 FIDELITIES = {
@@ -83,6 +94,8 @@ FIDELITIES = {
         "fig6": ["--points", "10000"],
         "fig7": [],
         "lyapunov": ["--duration", "300", "--wolf", "--spectrum"],
+        "orbits_f": _ORBITS_F,
+        "orbits_alpha": _ORBITS_ALPHA,
     },
     "paper": {
         "fig3": ["--preset", "paper"],  # 0.01-10 Hz, df 0.001 Hz, 50 s per step
@@ -91,6 +104,8 @@ FIDELITIES = {
         "fig6": ["--points", "10000"],
         "fig7": [],
         "lyapunov": ["--wolf", "--spectrum"],  # t = 200..1700 s
+        "orbits_f": _ORBITS_F,
+        "orbits_alpha": _ORBITS_ALPHA,
     },
     "smoke": {
         "fig3": ["--fmin", "2.8", "--fmax", "5.5", "--df", "0.05", "--dwell", "4", "--dt", "2e-3"],
@@ -101,6 +116,8 @@ FIDELITIES = {
         "fig6": ["--points", "200", "--transient", "32"],
         "fig7": ["--start", "10", "--stop", "15"],
         "lyapunov": ["--transient", "5", "--duration", "40", "--segments", "4", "--wolf", "--spectrum"],
+        "orbits_f": ["--param", "f", "--start", "2.5", "--stop", "2.7", "--settle", "100", "--max-steps", "6"],
+        "orbits_alpha": ["--param", "alpha", "--start", "180", "--stop", "200", "--settle", "100", "--max-steps", "6"],
     },
 }
 FIDELITY_NOTES = {
