@@ -14,6 +14,10 @@ periods in one batch) and chord iterations (one simulation each). The run stops 
   whose strobe point will be kept on: every filled point then equals the simulated one to RTOL of
   each coordinate's scale (docs/early-exit.md).
 
+A candidate is only checked when the decay of its recurrences |x_j - x_(j-k)| over the last
+3 MAX_PERIOD periods predicts that the check can pass (SettleWatch._promising): runs near a
+Neimark-Sacker point or on a slow transient would otherwise pay for checks that fail.
+
 A stopped run's later strobe points are the orbit's, and lambda1 = ln|mu|max / (k T) comes from
 its multipliers. A run whose deviation would still show in its kept points is simulated to the
 end (the deviation at a given later time does not depend on when the run would stop). A
@@ -57,6 +61,10 @@ COOLDOWN = 8
 MAX_FAILURES = 4
 #: the simulations one check costs, in units of k forcing periods of one simulation
 CHECK_COST = 15 + CHORD_ITERATIONS
+#: a candidate is checked only when the decay of its recurrences predicts a deviation at most this
+#: many times what the check accepts (the prediction is rough: a generous slack costs a few checks,
+#: a tight one delays a stop)
+PREDICT_SLACK = 10.0
 
 
 @dataclasses.dataclass(frozen=True)
@@ -108,6 +116,12 @@ class SettleWatch:
         k, _ = settled_period(self.history[ids[look]], max_period=self.max_period, rtol=CANDIDATE_RTOL,
                               floor=FLOOR, count=self.count[ids[look]])
         worth = (k > 0) & (CHECK_COST * k < left[look])  # the check must cost less than what it saves
+        if worth.any():
+            hopeful = np.array([self._promising(int(i), int(kc), int(kf)) for i, kc, kf in
+                                zip(ids[look[worth]], k[worth], kept_from[look[worth]])])
+            later = ids[look[worth][~hopeful]]
+            self.next_check[later] = self.count[later] + k[worth][~hopeful]  # look again a repeat later
+            worth[worth] = hopeful
         cand, k = look[worth], k[worth]
         if cand.size == 0:
             return out
@@ -128,6 +142,29 @@ class SettleWatch:
                 self.next_check[j] = self.count[j] + max(COOLDOWN, 2 * int(kc)) * 2 ** self.failures[j]
                 self.failures[j] += 1
         return out
+
+    def _promising(self, i: int, k: int, kept_from: int) -> bool:
+        """Whether the decay of run i's recurrences |x_j - x_(j-k)| predicts a deviation from the orbit
+        small enough at the kept points for the check to pass (within PREDICT_SLACK): a check costs
+        CHECK_COST k periods, and near a Neimark-Sacker point or on a slow transient most would fail.
+        The recurrences of the oldest and the newest k points of the history give the decay per
+        period q; the deviation now is at most e / (1 - q^k), and it decays by q per period."""
+        n = int(min(self.count[i], self.length))
+        h = self.history[i, self.length - n:]
+        scale = np.maximum(np.abs(h).max(axis=0), FLOOR)
+        e = (np.abs(h[k:] - h[:-k]) / scale).max(axis=1)   # (n - k,)
+        now = float(e[-k:].max())
+        if now * SAFETY <= self.rtol * MARGIN:
+            return True   # settled to round-off: whatever the multipliers, the check can pass
+        m = len(e) - k
+        then = float(e[:k].max())
+        if m < k or not then > 0:
+            return False
+        q = (now / then) ** (1.0 / m)
+        if not q ** k < 1 - MARGIN:
+            return False  # not contracting (yet), or too slowly for the stability margin
+        dev = now / (1 - q ** k) * q ** max(0, kept_from - k)
+        return dev * SAFETY <= PREDICT_SLACK * self.rtol
 
     def _check(self, ids, X, t, k, scale, kept_from, left) -> dict:
         """Newton (one FD Jacobian, chord iterations) for the orbits of the candidates, then the

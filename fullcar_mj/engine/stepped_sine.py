@@ -49,7 +49,7 @@ SETTLE_BLOCK_PERIODS = 4
 #: a dwell stops early when its deviation from the orbit, propagated to the strobe instants of its
 #: second half, is below this fraction of each coordinate's scale (a dwell's own transient after a
 #: frequency step decays too slowly to reach engine.settle.RTOL within a dwell; the amplitudes then
-#: agree to about 1e-10 relative, docs/early-exit.md)
+#: agree to better than 1e-8 m or rad, measured 6.5e-9 over 4.5-4.9 Hz, docs/early-exit.md)
 EARLY_EXIT_RTOL = 1e-6
 #: MuJoCo counts the steps of one batch call in a C int
 MAX_DWELL_STEPS = 2**31 - 1
