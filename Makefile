@@ -4,7 +4,7 @@ VENV ?= .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed-stamp
 
-.PHONY: setup chromium demo test test-slow test-all figures bench reproduce reproduce-paper clean
+.PHONY: setup chromium demo test test-slow test-all figures bench reproduce reproduce-paper reports clean
 
 # (re)install when the package definition or the compiled callback changes
 $(STAMP): pyproject.toml setup.py fullcar_mj/engine/csrc/passive.c
@@ -41,11 +41,16 @@ test-all: $(STAMP) chromium
 figures: $(STAMP) chromium
 	FULLCAR_UPDATE_FIGURES=1 $(BIN)/python -m pytest -q tests/test_viewer_browser.py
 
-# every figure of the paper and report/REPORT.md (quick: minutes; paper: the paper's protocol, ~1.5 h)
+# every figure of the paper and REPORT.md in results/ (quick: minutes; paper: the paper's protocol)
 reproduce: $(STAMP)
-	$(BIN)/python -m fullcar_mj.reproduce --fidelity quick
+	$(BIN)/python -m fullcar_mj.reproduce --fidelity quick --out results/report
 
 reproduce-paper: $(STAMP)
+	$(BIN)/python -m fullcar_mj.reproduce --fidelity paper --out results/report-paper
+
+# the committed reports (report/ and report/paper/), regenerated on purpose
+reports: $(STAMP)
+	$(BIN)/python -m fullcar_mj.reproduce --fidelity quick --out report
 	$(BIN)/python -m fullcar_mj.reproduce --fidelity paper --out report/paper
 
 bench: $(STAMP)

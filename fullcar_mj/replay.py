@@ -53,6 +53,7 @@ def open_file(path: str) -> int:
         read_meta(path)
     except (FileNotFoundError, ValueError) as e:
         raise ParameterError("FILE", path, "an existing .rrd written by fullcar_mj", str(e)) from None
+    rerun_log.check_display("FILE", path, "opened where the viewer can show")
     return subprocess.call([rerun_executable(), str(path)])
 
 
@@ -81,6 +82,8 @@ def main(argv: list[str] | None = None) -> int:
                      force=args.force)
     rerun_log.check_target(args)
     spawn = args.spawn or not args.rrd  # default: the viewer
+    if spawn and not args.spawn:
+        rerun_log.check_display("--rrd", None, "given where the viewer cannot open")
     t0 = time.perf_counter()
     meta = output.metadata(command=output.command_line("fullcar_mj.replay", argv), job="replay",
                            duration_s=steps * dt, record_every=every, initial_state="zero", steps_per_period=spp,

@@ -1,15 +1,18 @@
 """Reproduce the paper: every figure, the Lyapunov values, and a report that compares claim by claim.
 
     python -m fullcar_mj.reproduce                       # --fidelity quick: coarser grids, minutes
-    python -m fullcar_mj.reproduce --fidelity paper      # the paper's protocol (about 1.5 h on 2 cores)
+    python -m fullcar_mj.reproduce --fidelity paper --out results/report-paper   # the paper's protocol
     python -m fullcar_mj.reproduce --only fig4,fig6      # a subset; the report uses every cached stage
 
 Stages: fig3 (frequency-response sweeps up and down), fig4 (bifurcation in alpha, all 7
 coordinates, with lambda1 and a label per value), fig5 (lambda1 against alpha on 34..136 deg, from
 rest with the paper's 200 s transient), fig6 (Poincare maps at alpha = 58 deg), fig7 (time
-response z_s(t)), lyapunov (lambda1, Wolf per coordinate as the paper, QR spectrum at 58 deg).
+response z_s(t)), lyapunov (lambda1, Wolf per coordinate as the paper, QR spectrum at 58 deg), and
+beyond the paper orbits_f / orbits_alpha (the periodic orbit continued in f at alpha = 58 deg and
+in alpha at f = 3.2 Hz, with its bifurcations: which fold makes each jump of Fig. 3, which
+bifurcation bounds each band of Fig. 4).
 Each stage runs the project's own job (fullcar_mj.sweep, bifurcate, lyapunov, poincare,
-timeresponse) into OUT/cache/<stage>/ and is skipped when its inputs have not changed: its
+timeresponse, continuation) into OUT/cache/<stage>/ and is skipped when its inputs have not changed: its
 arguments, the model file, the source files that compute its numbers and the library versions
 (stage.json holds their fingerprint). Then OUT/REPORT.md is written with the figures (OUT/fig*.png)
 and the claim table (also OUT/claims.json, with the metadata), every "ours" value read from the
@@ -28,7 +31,7 @@ from .jobs.report import write_report
 from .jobs.stages import FIDELITIES, REPORT_ORDER, RUN_ORDER, STAGES, cached, fingerprint, run_stage, stage_argv
 from .model import KINEMATICS, MODEL_PATH, PARAM_RANGES, ParameterError
 
-DEFAULT_OUT = Path("report")
+DEFAULT_OUT = Path("results/report")  #: the committed reports (report/, report/paper/) are made with --out
 
 
 def build_parser() -> cli.ArgumentParser:
@@ -79,10 +82,13 @@ def main(argv: list[str] | None = None) -> int:
     argvs = {name: stage_argv(name, args.fidelity, common) for name in RUN_ORDER}
     fps = {name: fingerprint(STAGES[name], argvs[name], args.model) for name in RUN_ORDER}
     records = {}
+    todo = [name for name in RUN_ORDER if name in only]
     try:
         for name in RUN_ORDER:
             folder = out / "cache" / name
             if name in only:
+                k = todo.index(name) + 1
+                print(f"stage {k} of {len(todo)}: {name} ({time.perf_counter() - t0:.0f} s elapsed)", flush=True)
                 records[name] = run_stage(STAGES[name], argvs[name], ["--threads", str(args.threads)], fps[name],
                                           folder)
             else:  # not asked for: in the report if its cache is valid for these inputs

@@ -174,10 +174,16 @@ def main(argv: list[str] | None = None) -> int:
         fcut = float(settings.frequencies[np.argmax(settings.strobe_counts(settings.frequencies) >= MIN_STROBE)])
         print(f"note: below f = {fcut:g} Hz a dwell's second half holds fewer than {MIN_STROBE} strobe "
               f"points: no spread/period (regions) there")
+    ckpt_path.unlink(missing_ok=True)  # the sweep is whole: nothing left to resume
     rows = sweep_tables.comparison_rows(result)
-    print("Comparison with the paper (section 3, Fig. 3); delta = found - paper [Hz]:")
-    print(sweep_tables.format_table(rows, sweep_tables.COMPARISON_HEADER))
+    col = {k: sweep_tables.COMPARISON_HEADER.index(k) for k in ("paper_hz", "status")}
+    status = [r[col["status"]] for r in rows if r[col["paper_hz"]]]
+    counts = ", ".join(f"{status.count(k)} {k}" for k in dict.fromkeys(status))
+    extra = sum(1 for r in rows if not r[col["paper_hz"]])
     wall = wall_before + time.perf_counter() - wall0
+    print(f"{len(sweep_tables.jump_rows(result))} jumps and {len(sweep_tables.region_rows(result))} regions found; "
+          f"the paper's {len(status)} features: {counts}; {extra} features the paper does not report "
+          f"(the table: {paths['comparison']})")
     print(f"wrote {', '.join(str(p) for p in paths.values())} ({n} steps each way, {wall:.1f} s)")
     return 0
 

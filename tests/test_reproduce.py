@@ -16,7 +16,7 @@ from fullcar_mj.model import COORDINATES, MODEL_PATH, ParameterError
 
 N_JUMPS = len({(d, f) for d, _, kind, f, _, _ in paper.FEATURES if kind == "jump"})
 N_EDGES = sum(e not in (0.0, 360.0) for band in paper.ALPHA_BANDS for e in band)
-N_CLAIMS = len(paper.FEATURES) + len(paper.ALPHA_BANDS) + 1 + 1 + 1 + len(COORDINATES) + N_JUMPS + N_EDGES
+N_CLAIMS = len(paper.FEATURES) + 2 * len(paper.ALPHA_BANDS) + 1 + 1 + 1 + len(COORDINATES) + N_JUMPS + N_EDGES
 
 
 @pytest.fixture(scope="module")
@@ -65,9 +65,13 @@ def test_every_claim_row_is_filled_from_computed_data(smoke):
     with open(smoke / "cache/orbits_alpha/bifurcations.csv", newline="") as f:
         if not list(csv.DictReader(f)):
             assert all(r["ours"] == "no bifurcation found" for r in edges)
-    for r, (lo, hi) in zip([r for r in rows if r["figure"] == "Fig. 4"], paper.ALPHA_BANDS):
+    fig4 = [r for r in rows if r["figure"] == "Fig. 4"]
+    for r, nature, (lo, hi) in zip(fig4[0::2], fig4[1::2], paper.ALPHA_BANDS):
         inside = (values >= lo) & (values <= hi)
         assert r["reading"].startswith(f"{nonper[inside].mean():.0%} of the {inside.sum()} values")
+        n_ch, n_qp = int((labels[inside] == "chaotic").sum()), int((labels[inside] == "quasi-periodic").sum())
+        assert nature["ours"] == f"chaotic at {n_ch} of {inside.sum()} values, quasi-periodic at {n_qp} of {inside.sum()}"
+        assert nature["status"] == ("agrees" if n_ch else "differs")
 
     # Fig. 5: the counts of the labels of the lambda1 scan
     with np.load(smoke / "cache/fig5/lyapunov_alpha.npz") as z:

@@ -148,17 +148,28 @@ def alpha_claims(folder: Path) -> list[Claim]:
         frac = float(nonper[inside].mean()) if inside.any() else float("nan")
         chaotic_in = [b for b in ours_ch if b[0] <= hi and b[1] >= lo]
         n_ch = int((labels[inside] == "chaotic").sum())
-        claim = f"chaotic responses possible for {lo:g} <= alpha <= {hi:g} deg"
+        n_in, n_qp = int(inside.sum()), int((labels[inside] == "quasi-periodic").sum())
+        claim = f"{lo:g} <= alpha <= {hi:g} deg: where the motion is not periodic (band edges)"
         if over:
             flo, fhi = min(b[0] for b in over), max(b[1] for b in over)
             ours = f"non-periodic {flo:g}-{fhi:g} deg"
+            worst = max(abs(flo - lo_eff), abs(fhi - hi_eff))
             diff = f"{flo - lo_eff:+g} / {fhi - hi_eff:+g} deg (start / end)"
-            status = "agrees" if max(abs(flo - lo_eff), abs(fhi - hi_eff)) <= 2 * BAND_GAP_DEG else "close"
+            status = "agrees" if worst <= 2 * BAND_GAP_DEG else "close"
+            margin = (f"; the larger edge difference, {worst:g} deg, is {worst / (2 * BAND_GAP_DEG):.0%} of the "
+                      f"{2 * BAND_GAP_DEG:g} deg margin")
         else:
-            ours, diff, status = "periodic throughout", f"{frac:.0%} of the values non-periodic", "differs"
-        reading = (f"{frac:.0%} of the {int(inside.sum())} values in the paper's range are non-periodic; "
-                   f"chaotic (lambda1 > 0) at {n_ch}" + (f", in {format_bands(chaotic_in)} deg" if n_ch else ""))
+            ours, diff, status, margin = "periodic throughout", f"{frac:.0%} of the values non-periodic", "differs", ""
+        reading = (f"{frac:.0%} of the {n_in} values in the paper's range are non-periodic" + margin +
+                   " (the orbit rows below name the bifurcation at each edge)")
         out.append(Claim("Fig. 4", claim, f"{lo:g}-{hi:g} deg", ours, diff, reading, status))
+        # the nature of the motion there: the paper calls the band chaotic
+        nature = f"{lo:g} <= alpha <= {hi:g} deg: the non-periodic motion there is chaotic (lambda1 > 0)"
+        ours = f"chaotic at {n_ch} of {n_in} values, quasi-periodic at {n_qp} of {n_in}"
+        reading = (f"lambda1 > 0 in {format_bands(chaotic_in)} deg" if n_ch else
+                   "no value with lambda1 > 0: the motion there is quasi-periodic (a torus), not chaotic")
+        out.append(Claim("Fig. 4", nature, "chaotic", ours, f"{n_ch} chaotic values" if n_ch else "none chaotic",
+                         reading, "agrees" if n_ch else "differs"))
     out.append(simultaneity_claim(values, q))
     return out
 

@@ -386,17 +386,20 @@ def progress(total: int, desc: str, unit: str) -> tqdm:
 
 
 def job(main: Callable[[list[str] | None], int]) -> Callable[[list[str] | None], int]:
-    """Decorate a job's main: the output folders it claims (output.claim) are released when it
-    returns or raises, and a folder it created for nothing is removed again."""
+    """Decorate a job's main: the versions and git state of its outputs are taken when it starts
+    (output.begin_run); the output folders it claims (output.claim) are released when it returns
+    or raises, and a folder it created for nothing is removed again."""
     @functools.wraps(main)
     def wrapped(argv=None):
         mark = output.claims_held()
+        output.begin_run()
         ok = False
         try:
             rc = main(argv)
             ok = rc == 0
             return rc
         finally:
+            output.end_run()
             output.release_claims(mark, ok)
     return wrapped
 

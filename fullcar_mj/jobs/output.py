@@ -39,7 +39,27 @@ def _git_commit() -> str | None:
     return None
 
 
+#: versions as they were when the running job started (output.begin_run): a job that writes
+#: tracked files must not call its own source tree "-dirty" because of what it wrote
+_SNAPSHOT: list = []
+
+
+def begin_run() -> None:
+    """Take the versions (and the git state) now, for every output of the job that starts."""
+    _SNAPSHOT.append(_versions_now())
+
+
+def end_run() -> None:
+    if _SNAPSHOT:
+        _SNAPSHOT.pop()
+
+
 def versions() -> dict:
+    """The versions of what determines results; within a job, as they were when it started."""
+    return dict(_SNAPSHOT[0]) if _SNAPSHOT else _versions_now()
+
+
+def _versions_now() -> dict:
     from .. import __version__
     return {
         "fullcar_mj": __version__, "git_commit": _git_commit(),

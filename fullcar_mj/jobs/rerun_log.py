@@ -62,9 +62,23 @@ def wanted(args) -> bool:
     return bool(getattr(args, "rrd", None)) or bool(getattr(args, "spawn", False))
 
 
+def check_display(option: str, value, allowed: str) -> None:
+    """Refuse to open the native viewer where it cannot show (Linux without DISPLAY or
+    WAYLAND_DISPLAY): it would hang or print the viewer's own errors instead of one line."""
+    import os
+    import sys
+
+    if sys.platform.startswith("linux") and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
+        raise ParameterError(option, value, allowed + " (no display here: DISPLAY and WAYLAND_DISPLAY are unset)",
+                             "write a recording with --rrd FILE and open it where there is a display, or serve "
+                             "it to a browser with `rerun --serve-web FILE`")
+
+
 def check_target(args) -> None:
     """Refuse an --rrd FILE that cannot be written (a folder, a device, a link, an unwritable or
-    missing place) before anything is computed."""
+    missing place), and --spawn without a display, before anything is computed."""
+    if getattr(args, "spawn", False):
+        check_display("--spawn", True, "left out where the viewer cannot open")
     if getattr(args, "rrd", None):
         try:
             output.check_folder(Path(args.rrd).parent)
