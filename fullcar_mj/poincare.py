@@ -187,8 +187,10 @@ def main(argv: list[str] | None = None) -> int:
                            road=road.asdict(), state_order=list(COORDINATES), units=UNITS, wall_s=round(wall, 3),
                            **({} if src is None else {"source": src.description}))
     output.save_npz(out / "poincare.npz", meta, t=t, q=q, qdot=qdot)
-    output.save_figure(figures.poincare(q, qdot, meta, f"Poincare map ({desc}), alpha = {road.alpha:g} deg, "
-                                                       f"f = {road.f:g} Hz"), out / "poincare.png", meta)
+    sec = ("stroboscopic $t_k = k/f$" if section is None else f"{figures.tex(COORDINATES[coord], dot=of != 'x')} = "
+           f"{level:g}, direction {direction:+d}")
+    title = f"Poincaré map ({sec}), $\\alpha$ = {road.alpha:g}°, $f$ = {road.f:g} Hz"
+    output.save_figure(figures.poincare(q, qdot, meta, title), out / "poincare.png", meta)
     if rerun_log.wanted(args):
         with rerun_log.open_recording(args.rrd, args.spawn, meta=meta,
                                       blueprint=rerun_log.poincare_blueprint()) as rec:

@@ -12,6 +12,7 @@ its state from step to step with the road phase continuous across the frequency 
 from __future__ import annotations
 
 import argparse
+import json
 import time
 from pathlib import Path
 
@@ -91,6 +92,17 @@ def load_checkpoint(path: Path, settings: SweepSettings) -> tuple[Checkpoint, di
                              f"{e.detail}; rerun without --resume (starts over) or use another --out") from None
 
 
+def finished(out: Path, settings: SweepSettings) -> bool:
+    """Whether out holds a complete sweep.npz of these settings."""
+    try:
+        with np.load(out / "sweep.npz") as z:
+            meta = output.load_meta(z)
+    except Exception:  # noqa: BLE001 - missing, truncated or foreign: not a finished sweep
+        return False
+    return bool(meta.get("complete")) and json.loads(output.to_json(meta.get("settings", {}))) == \
+        json.loads(output.to_json(settings.asdict()))
+
+
 def write_outputs(res, out: Path, meta: dict) -> dict:
     """sweep.npz always; sweep.png, jumps.csv, regions.csv, comparison.csv when complete."""
     paths = {"npz": output.save_npz(out / "sweep.npz", meta, directions=np.array(DIRECTIONS),
@@ -116,6 +128,9 @@ def main(argv: list[str] | None = None) -> int:
     every = max(1, CHECKPOINT_STEPS // (2 * settings.nstep)) if args.checkpoint_every is None else args.checkpoint_every
     stop_after = args.stop_after
     ckpt_path = Path(args.out) / CHECKPOINT_FILE
+    if args.resume and not ckpt_path.exists() and finished(Path(args.out), settings):
+        print(f"the sweep in {args.out} is complete (its checkpoint was removed when it finished): nothing to resume")
+        return 0
     resume, resume_meta = load_checkpoint(ckpt_path, settings) if args.resume else (None, {})
     n = settings.frequencies.size
     # per-dwell results (2 directions x n steps x 5 arrays of 7) and a recorded block of each dwell

@@ -180,9 +180,10 @@ def test_cli_end_to_end_on_a_tiny_grid(tmp_path, capsys):
     out = tmp_path / "sweep"
     assert run_cli(TINY + ["--alpha", "60", "--out", str(out)]) == 0
     stdout = capsys.readouterr().out
-    assert "Comparison with the paper" in stdout and "3.51" in stdout
-    for name in ("sweep.npz", "sweep.png", "jumps.csv", "regions.csv", "comparison.csv", stepped_sine.CHECKPOINT_FILE):
+    assert "features the paper does not report" in stdout and "comparison.csv" in stdout
+    for name in ("sweep.npz", "sweep.png", "jumps.csv", "regions.csv", "comparison.csv"):
         assert (out / name).is_file(), name
+    assert not (out / stepped_sine.CHECKPOINT_FILE).exists()  # removed once the sweep is whole
     z = load(out / "sweep.npz")
     meta = json.loads(str(z["meta"]))
     assert meta["complete"] is True and meta["settings"]["road"]["alpha"] == 60.0
@@ -263,14 +264,16 @@ def test_resume_refuses_other_settings(change, key, capsys, tmp_path):
     assert err.count("\n") == 1 and "--resume" in err and f"{key} was" in err, err
 
 
-def test_resume_of_a_finished_sweep_rewrites_the_same_outputs(tmp_path):
+def test_resume_of_a_finished_sweep_says_so_and_keeps_the_outputs(tmp_path, capsys):
     out = ["--out", str(tmp_path / "x")]
     assert run_cli(TINY + out) == 0
-    before = _arrays(tmp_path / "x" / "sweep.npz")
+    before = (tmp_path / "x" / "sweep.npz").read_bytes()
+    capsys.readouterr()
     assert run_cli(TINY + out + ["--resume"]) == 0
-    after = _arrays(tmp_path / "x" / "sweep.npz")
-    for k in before:
-        np.testing.assert_array_equal(before[k], after[k])
+    assert "complete" in capsys.readouterr().out
+    assert (tmp_path / "x" / "sweep.npz").read_bytes() == before
+    # other settings: no checkpoint to resume, one line naming --resume
+    assert run_cli(TINY + out + ["--resume", "--dwell", "2"]) == 2
 
 
 # ------------------------------------------------------------------------------------------------

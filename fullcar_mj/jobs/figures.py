@@ -11,45 +11,138 @@ import numpy as np
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.patches import Patch
+from matplotlib.ticker import MaxNLocator
 
-from ..model import COORDINATES, CORNERS, PARAM_UNITS, UNITS
+from analysis.exponents import BITS_PER_NAT
+
+from ..model import COORDINATES, CORNERS, PARAM_UNITS, UNITS, Params
 from . import paper
 
-LABEL_COLORS = {"periodic": "tab:blue", "quasi-periodic": "tab:orange", "chaotic": "tab:red", "divergent": "k"}
+#: colours of the labels, apart from each other in dense bands (Okabe-Ito blue, amber and green,
+#: a red, black); UNRESOLVED: a value labelled periodic whose strobe points never repeat within
+#: the tested periods (period 0; lambda1 < 0 made it periodic)
+LABEL_COLORS = {"periodic": "#0072B2", "quasi-periodic": "#E69F00", "chaotic": "#D62728", "divergent": "k"}
+UNRESOLVED, UNRESOLVED_COLOR = "periodic (period not resolved)", "#009E73"
+
+_TEX = {"phi": r"\varphi", "theta": r"\theta", "alpha": r"\alpha", "beta": r"\beta", "psi0": r"\psi_0",
+        "I_phi": r"I_\varphi", "I_th": r"I_\theta", "lambda1": r"\lambda_1"}
 
 
-def bifurcation(values, q, param: str, meta: dict, labels=None) -> Figure:
-    """Strobe points q (n, keep, 7) against the scanned values (n,), one panel per coordinate;
-    coloured by label (periodic / quasi-periodic / chaotic / divergent) when labels are given."""
+def tex(name: str, dot: bool = False) -> str:
+    """A coordinate or parameter name in mathtext: z_s -> $z_s$, phi -> $\\varphi$, z_fl -> $z_{fl}$,
+    alpha -> $\\alpha$; dot=True: its time derivative ($\\dot z_s$)."""
+    s = _TEX.get(name)
+    if s is None:
+        base, _, sub = name.partition("_")
+        s = base + ("" if not sub else f"_{sub}" if len(sub) == 1 else f"_{{{sub}}}")
+    return f"$\\dot {s}$" if dot else f"${s}$"
+
+
+def _unit(name: str) -> str:
+    u = PARAM_UNITS.get(name) or UNITS.get(name) or "SI"
+    return u.replace("^2", "$^2$")
+
+
+def axis_label(name: str, unit: str | None = None) -> str:
+    """'$\\alpha$ [deg]', '$z_s$ [m]': a parameter or coordinate with its unit."""
+    return f"{tex(name)} [{_unit(name) if unit is None else unit}]"
+
+
+def _value(name: str, v) -> str:
+    """'$\\alpha$ = 58°', '$A$ = 0.06 m'."""
+    u = PARAM_UNITS.get(name, "")
+    return f"{tex(name)} = {float(v):g}" + ("°" if u == "deg" else f" {u}" if u not in ("", "1") else "")
+
+
+def _road(road: dict, skip=()) -> str:
+    return ", ".join(_value(k, road[k]) for k in ("A", "f", "alpha", "beta") if k in road and k not in skip)
+
+
+def overrides(params) -> list[str]:
+    """The vehicle parameters that differ from the model's defaults (Table 1) as 'NAME=VALUE UNIT
+    (Table 1: DEFAULT)': params is a Params, a dict of its fields (meta['params']) or None."""
+    if params is None:
+        return []
+    values = params.asdict() if isinstance(params, Params) else dict(params)
+    base = Params().asdict()
+    out = []
+    for k, d in base.items():
+        if k in values and float(values[k]) != d:
+            u = PARAM_UNITS[k]
+            out.append(f"{k}={float(values[k]):g}{'' if u == '1' else ' ' + u} (Table 1: {d:g})")
+    return out
+
+
+def _vehicle(params, *, table1: bool = True) -> str:
+    """'vehicle: --set k_sf=2e+04 N/m (Table 1: ...)', or 'vehicle: Table 1' ('' if not table1)."""
+    o = overrides(params)
+    return "vehicle: --set " + ", ".join(o) if o else ("vehicle: Table 1 (no --set)" if table1 else "")
+
+
+def _title_vehicle(params) -> str:
+    """The --set overrides as an extra title line ('' when there are none)."""
+    v = _vehicle(params, table1=False)
+    return f"\n{v}" if v else ""
+
+
+def _run_text(meta: dict) -> str:
+    spp = meta.get("steps_per_period")
+    return f"{meta.get('kinematics', 'paper')} kinematics" + (f", {spp} RK4 steps per forcing period" if spp else "")
+
+
+def label_groups(labels, period=None) -> list[tuple[str, str, np.ndarray]]:
+    """(legend name, colour, selection) of every class present among the labels (n,): periodic
+    split into resolved (period > 0) and UNRESOLVED (period 0) by period (n,), the period that
+    jobs.exponents.label_values found per value (None: unknown, no split)."""
+    labels = np.asarray(labels)
+    per = labels == "periodic"
+    period = np.ones(len(labels), int) if period is None else np.asarray(period)
+    groups = [("periodic", LABEL_COLORS["periodic"], per & (period > 0)),
+              (UNRESOLVED, UNRESOLVED_COLOR, per & (period <= 0)),
+              *((lab, LABEL_COLORS[lab], labels == lab) for lab in ("quasi-periodic", "chaotic", "divergent"))]
+    return [g for g in groups if g[2].any()]
+
+
+def bifurcation(values, q, param: str, meta: dict, labels=None, period=None) -> Figure:
+    """Strobe points q (n, keep, 7) against the scanned values (n,), one panel per coordinate and a
+    parameter box; coloured by label when labels (n,) are given, a periodic value whose period is
+    0 (period (n,): bifurcate's `period`; None: not split) drawn as "periodic (period not resolved)"."""
     fig = Figure(figsize=(11, 12), layout="constrained")
     axes = fig.subplots(4, 2, sharex=True)
+    values, q = np.asarray(values), np.asarray(q)
     x = np.repeat(values, q.shape[1])
-    label = f"{param} [{PARAM_UNITS[param]}]"
-    size = 0.3 if x.size > 5000 else 2.0
+    size = 1.0 if x.size > 5000 else 5.0  # points^2: still visible at print size when dense
+    groups = None if labels is None else label_groups(labels, period)
     for j, ax in enumerate(axes.flat[:7]):
-        if labels is None:
+        if groups is None:
             ax.scatter(x, q[:, :, j].ravel(), s=size, c="k", linewidths=0, rasterized=True)
         else:  # --lyapunov: points coloured by the classification of their value
-            for lab, col in LABEL_COLORS.items():
-                sel = labels == lab
-                if sel.any():
-                    ax.scatter(np.repeat(values[sel], q.shape[1]), q[sel, :, j].ravel(), s=size, c=col,
-                               linewidths=0, rasterized=True, label=f"{lab} ({int(sel.sum())})")
-        ax.set_ylabel(f"{COORDINATES[j]} [{UNITS[COORDINATES[j]]}]")
-        ax.set_title(f"({'abcdefg'[j]}) {COORDINATES[j]}", loc="left", fontsize=10)
-    axes.flat[7].set_visible(labels is not None)
-    if labels is not None:
-        axes.flat[7].axis("off")
-        axes.flat[7].legend(*axes.flat[0].get_legend_handles_labels(), loc="center", markerscale=6,
-                            fontsize=9, title="classification (lambda1 + strobe)")
-    axes[2, 1].xaxis.set_tick_params(labelbottom=True)
-    axes[2, 1].set_xlabel(label)
-    axes[3, 0].set_xlabel(label)
+            for name, col, sel in groups:
+                ax.scatter(np.repeat(values[sel], q.shape[1]), q[sel, :, j].ravel(), s=size, c=col,
+                           linewidths=0, rasterized=True, label=f"{name} ({int(sel.sum())})")
+        ax.set_ylabel(axis_label(COORDINATES[j]))
+        ax.set_title(f"({'abcdefg'[j]}) {tex(COORDINATES[j])}", loc="left", fontsize=10)
+    box = axes.flat[7]
+    box.axis("off")
     road = meta["road"]
-    fixed = ", ".join(f"{k} = {road[k]:g} {PARAM_UNITS[k]}" for k in ("A", "f", "alpha", "beta") if k != param)
-    fig.suptitle(f"Bifurcation diagram: stroboscopic points t = k/f against {param}\n{fixed}; last "
-                 f"{meta['keep']} of {meta['periods']} forcing cycles from rest; {meta['kinematics']} kinematics, "
-                 f"{meta['steps_per_period']} RK4 steps/period", fontsize=10)
+    follow = meta.get("follow", "none")
+    lines = [_road(road, skip=(param,)),
+             f"last {meta['keep']} of {meta['periods']} forcing cycles "
+             + ("from rest" if follow == "none" else f"followed {follow} (each from the one before)"),
+             _run_text(meta), _vehicle(meta.get("params"))]
+    if groups is not None:
+        lyap = meta.get("lyapunov") or {}
+        lines.append(r"label: $\lambda_1$" + (f" over {lyap['periods']} more cycles" if "periods" in lyap else "")
+                     + " and the strobe recurrence")
+        box.legend(*axes.flat[0].get_legend_handles_labels(), loc="upper center", markerscale=7 / np.sqrt(size),
+                   fontsize=9, title="classification", title_fontsize=9)
+    box.text(0.02, 0.02 if groups is not None else 0.5, "\n".join(lines), transform=box.transAxes, fontsize=9,
+             va="bottom" if groups is not None else "center", wrap=True)
+    axes[2, 1].xaxis.set_tick_params(labelbottom=True)
+    axes[2, 1].set_xlabel(axis_label(param))
+    axes[3, 0].set_xlabel(axis_label(param))
+    fig.suptitle(f"Bifurcation diagram (cf. Fig. 4): stroboscopic points $t = k/f$ against {tex(param)}\n"
+                 f"{_road(road, skip=(param,))}" + _title_vehicle(meta.get("params")), fontsize=10)
     return fig
 
 
@@ -57,137 +150,241 @@ def poincare(q, qdot, meta: dict, title: str) -> Figure:
     """Section points (x, dx/dt) of each coordinate, q and qdot (N, 7), with a parameter box."""
     fig = Figure(figsize=(10, 13))
     axes = fig.subplots(4, 2)
+    q, qdot = np.asarray(q), np.asarray(qdot)
+    ms = 2.0 if len(q) > 3000 else 3.0  # visible at print size, dense clouds still show their folds
     for j, ax in enumerate(axes.flat[:7]):
         c = COORDINATES[j]
-        ax.plot(q[:, j], qdot[:, j], ",", color="k", alpha=0.8)
-        ax.set_xlabel(f"{c} [{UNITS[c]}]")
-        ax.set_ylabel(f"d{c}/dt [{UNITS[c]}/s]")
-        ax.set_title(f"({'abcdefg'[j]}) {c}", loc="left", fontsize=10)
+        ax.plot(q[:, j], qdot[:, j], ".", ms=ms, mew=0, color="k", alpha=0.8, rasterized=True)
+        ax.xaxis.set_major_locator(MaxNLocator(6))  # long tick labels (-0.1475) must not run together
+        ax.set_xlabel(axis_label(c))
+        ax.set_ylabel(f"{tex(c, dot=True)} [{UNITS[c]}/s]")
+        ax.set_title(f"({'abcdefg'[j]}) {tex(c)}", loc="left", fontsize=10)
     axes.flat[7].axis("off")
     road = meta["road"]
     axes.flat[7].text(0.02, 0.5, "\n".join([
-        f"A = {road['A']:g} m, f = {road['f']:g} Hz",
-        f"alpha = {road['alpha']:g} deg, beta = {road['beta']:g} deg",
-        f"{meta['n_points']} points after {meta['transient_periods']} transient periods",
-        f"section: {meta['section']}",
-        f"kinematics: {meta['kinematics']}, {meta['steps_per_period']} RK4 steps/period",
-    ]), fontsize=10, va="center")
+        f"{_value('A', road['A'])}, {_value('f', road['f'])}",
+        f"{_value('alpha', road['alpha'])}, {_value('beta', road['beta'])}",
+        f"{meta.get('n_points', len(q))} points"
+        + (f" after {meta['transient_periods']} transient periods" if "transient_periods" in meta else ""),
+        f"section: {meta.get('section', 'stroboscopic, t = k/f')}",
+        _run_text(meta), _vehicle(meta.get("params")),
+    ]), fontsize=10, va="center", wrap=True)
     fig.suptitle(title)
     fig.tight_layout()
     return fig
 
 
+def _zoom_window(t, y, period: float) -> tuple[float, float]:
+    """A window of about 10 forcing cycles (at most half the run) around the largest |y|."""
+    t0, t1 = float(t[0]), float(t[-1])
+    span = min(10 * period, (t1 - t0) / 2) if t1 > t0 else 0.0
+    mid = float(t[int(np.argmax(np.abs(y)))]) if len(y) else t0
+    lo = min(max(mid - span / 2, t0), t1 - span)
+    return lo, lo + span
+
+
 def timeresponse(t, q, road, coords, with_road: bool, meta: dict) -> Figure:
-    """q (N, 7) of the named coordinates against t (N,), and the road (N, 4) if with_road."""
+    """q (N, 7) of the named coordinates against t (N,), and the road (N, 4) if with_road: the whole
+    window on the left, a zoom of about 10 forcing cycles (shaded on the left) on the right."""
+    t, q = np.asarray(t), np.asarray(q)
     n = len(coords) + int(with_road)
-    fig = Figure(figsize=(11, 2.6 + 2.2 * n))
-    axes = fig.subplots(n, 1, sharex=True, squeeze=False)[:, 0]
-    for ax, c in zip(axes, coords):
-        ax.plot(t, q[:, COORDINATES.index(c)], lw=0.5, color="k")
-        ax.set_ylabel(f"{c} [{UNITS[c]}]")
-    if with_road:
-        for k, c in enumerate(CORNERS):
-            axes[-1].plot(t, road[:, k], lw=0.5, label=f"r_{c}")
-        axes[-1].set_ylabel("road [m]")
-        axes[-1].legend(loc="upper right", ncol=4, fontsize=8)
-    axes[-1].set_xlabel("t [s]")
-    axes[-1].set_xlim(t[0], t[-1])
     r = meta["road"]
-    fig.suptitle(f"Time response (A = {r['A']:g} m, f = {r['f']:g} Hz, beta = {r['beta']:g} deg, "
-                 f"alpha = {r['alpha']:g} deg; rest state at t = 0)")
-    fig.tight_layout()
+    fig = Figure(figsize=(13, 1.6 + 2.4 * n), layout="constrained")
+    axes = np.asarray(fig.subplots(n, 2, squeeze=False, gridspec_kw={"width_ratios": [2.6, 1.4]}))
+    whole, zoom = axes[:, 0], axes[:, 1]
+    for ax in whole[1:]:
+        ax.sharex(whole[0])
+    for ax in zoom[1:]:
+        ax.sharex(zoom[0])
+    lo, hi = _zoom_window(t, q[:, COORDINATES.index(coords[0])] if coords else np.zeros(len(t)), 1.0 / r["f"])
+    sel = (t >= lo) & (t <= hi)
+    for a, b, c in zip(whole, zoom, coords):
+        y = q[:, COORDINATES.index(c)]
+        a.plot(t, y, lw=0.4, color="k", rasterized=len(t) > 20000)
+        b.plot(t[sel], y[sel], lw=0.9, color="k")
+        for ax in (a, b):
+            ax.set_ylabel(axis_label(c))
+    if with_road:
+        road = np.asarray(road)
+        step = 3 * max(float(r["A"]), 1e-3)  # one line per corner, offset by 3 A
+        offsets = step * np.arange(len(CORNERS))[::-1]
+        for k, c in enumerate(CORNERS):
+            for ax, s in ((whole[-1], slice(None)), (zoom[-1], sel)):
+                ax.plot(t[s], road[s, k] + offsets[k], lw=0.4 if ax is whole[-1] else 0.9, color=f"C{k}")
+        for ax in (whole[-1], zoom[-1]):
+            ax.set_yticks(offsets, [f"$r_{{{c}}}$" for c in CORNERS])
+        whole[-1].set_ylabel(f"road, one corner a line\n(offset {step:g} m, amplitude {float(r['A']):g} m)",
+                             fontsize=9)
+    for ax in whole:
+        ax.axvspan(lo, hi, color="tab:blue", alpha=0.25, lw=0, zorder=0)
+        for edge in (lo, hi):
+            ax.axvline(edge, color="tab:blue", lw=0.8, zorder=3)
+    for ax in zoom:
+        ax.xaxis.set_major_locator(MaxNLocator(5))
+    whole[0].set_title(f"(a) the whole window, $t$ = {t[0]:.4g}-{t[-1]:.4g} s: {(t[-1] - t[0]) * r['f']:.4g} forcing "
+                       f"cycles, {len(t)} RK4 steps", loc="left", fontsize=10)
+    zoom[0].set_title(f"(b) zoom: {(hi - lo) * r['f']:.3g} forcing cycles (shaded in (a))", loc="left", fontsize=10)
+    whole[-1].set_xlabel("$t$ [s]")
+    zoom[-1].set_xlabel("$t$ [s]")
+    whole[-1].set_xlim(t[0], t[-1])
+    zoom[-1].set_xlim(lo, hi)
+    fig.suptitle(f"Time response (cf. Fig. 7): {_road(r)}; rest state at $t$ = 0\n{_run_text(meta)}"
+                 + (f" (dt = {meta['timestep']:.3g} s)" if "timestep" in meta else "")
+                 + _title_vehicle(meta.get("params")), fontsize=10)
     return fig
+
+
+_BAND_KINDS = {"irregular": ("tab:red", "not periodic (beats/chaos)"), "period-2": ("tab:green", "period-2"),
+               "period-n": ("tab:purple", "period-n, n > 2")}
 
 
 def sweep(res, meta: dict) -> Figure:
     """Fig. 3: max|x| of the plotted coordinates against f, up and down, with the jumps and regions
-    found and the paper's jumps (res: engine.stepped_sine.SweepResult)."""
+    found and the paper's jumps and regions (res: engine.stepped_sine.SweepResult)."""
     from ..engine.stepped_sine import DIRECTIONS
 
-    fig = Figure(figsize=(12, 12), layout="constrained")
+    fig = Figure(figsize=(12, 12.5), layout="constrained")
     axes = fig.subplots(4, 2, sharex=True)
-    colors = {"period-2": "tab:green", "irregular": "tab:red"}
+    present = set()  # what is drawn anywhere: one legend entry each
     for col, d in enumerate(DIRECTIONS):
+        f_all = res.f[col, :res.done]
+        f_lo, f_hi = (float(f_all.min()), float(f_all.max())) if f_all.size else (np.inf, -np.inf)
         for row, c in enumerate(paper.FIG3_COORDINATES):
             ax = axes[row, col]
             j = COORDINATES.index(c)
-            f, amp = res.f[col, :res.done], res.amp[col, :res.done, j]
-            ax.plot(f, amp, "k-", lw=0.7)
-            ax.plot(f, amp, "k.", ms=1.5)
+            f, amp = f_all, res.amp[col, :res.done, j]
+            ax.plot(f, amp, "k-", lw=0.7, zorder=2)
+            ax.plot(f, amp, "k.", ms=2.5, zorder=2)
             for r in res.regions(d, c):
+                kind = r.kind if r.kind in _BAND_KINDS else "period-n"
+                present.add(kind)
                 ax.axvspan(r.f_lo - res.settings.df / 2, r.f_hi + res.settings.df / 2, alpha=0.2, lw=0,
-                           color=colors.get(r.kind, "tab:purple"))
+                           color=_BAND_KINDS[kind][0], zorder=0)
             for jp in res.jumps(d, c):
-                ax.axvline(jp.f_mid, color="tab:blue", lw=0.6, ls="--")
+                present.add("jump")
+                ax.axvline(jp.f_mid, color="tab:blue", lw=0.8, ls="--", zorder=3)
             for pd, pc, kind, lo, hi, _ in paper.FEATURES:
-                if pd == d and pc == c and kind == "jump":
-                    ax.plot([lo], [1.0], "v", color="tab:orange", ms=5, transform=ax.get_xaxis_transform(),
-                            clip_on=False)
+                if pd != d or pc != c or hi < f_lo or lo > f_hi:
+                    continue  # outside the swept range: nothing to compare with
+                present.add(f"paper {kind}")
+                if kind == "jump":
+                    ax.plot([lo], [1.0], "v", color="tab:orange", ms=6, transform=ax.get_xaxis_transform(),
+                            clip_on=False, zorder=5)
+                else:
+                    ax.plot([max(lo, f_lo), min(hi, f_hi)], [1.0, 1.0], "-", color="tab:orange", lw=4,
+                            solid_capstyle="butt", transform=ax.get_xaxis_transform(), clip_on=False, zorder=4)
             letter = "abcdefgh"[2 * row + col]
-            ax.set_title(f"({letter}) max|{c}|, f {'increasing' if d == 'up' else 'decreasing'}", loc="left",
-                         fontsize=10)
-            ax.set_ylabel(f"max|{c}| [{UNITS[c]}]")
-        axes[3, col].set_xlabel("f [Hz]")
-    handles = [Line2D([], [], color="tab:blue", ls="--", lw=0.8, label="jump found"),
-               Line2D([], [], color="tab:orange", marker="v", ls="", label="jump in the paper"),
-               Patch(color="tab:red", alpha=0.2, label="not periodic (beats/chaos)"),
-               Patch(color="tab:green", alpha=0.2, label="period-2"),
-               Patch(color="tab:purple", alpha=0.2, label="period-n, n > 2")]
-    fig.legend(handles=handles, loc="outside lower center", ncol=5, fontsize=9)
+            ax.set_title(f"({letter}) max|{tex(c)}|, $f$ {'increasing' if d == 'up' else 'decreasing'}", loc="left",
+                         fontsize=10, pad=8)
+            ax.set_ylabel(f"max|{tex(c)}| [{UNITS[c]}]")
+        axes[3, col].set_xlabel("$f$ [Hz]")
+    entries = {"jump": Line2D([], [], color="tab:blue", ls="--", lw=0.8, label="jump found"),
+               "paper jump": Line2D([], [], color="tab:orange", marker="v", ls="", label="jump in the paper"),
+               "paper region": Line2D([], [], color="tab:orange", lw=4, solid_capstyle="butt",
+                                      label="region in the paper (beats / unstable)"),
+               **{k: Patch(color=col, alpha=0.2, label=name) for k, (col, name) in _BAND_KINDS.items()}}
+    handles = [h for k, h in entries.items() if k in present]
+    if handles:
+        fig.legend(handles=handles, loc="outside lower center", ncol=min(len(handles), 6), fontsize=9)
     s = res.settings
     road = s.road
-    fig.suptitle(f"Stepped-sine frequency response (cf. Fig. 3): A = {road.A:g} m, alpha = {road.alpha:g} deg, "
-                 f"beta = {road.beta:g} deg\nf = {s.fmin:g}..{s.fmax:g} Hz, df = {s.df:g} Hz, {s.dwell:g} s per step, "
-                 f"dt ~ {s.dt:g} s; amplitude = max|x| over the second half of each dwell"
-                 + ("" if res.complete else f" (incomplete: {res.done} of {res.n} steps)"), fontsize=10)
+    amp = res.amp[:, :res.done]
+    big = ("" if not amp.size else
+           f"The large amplitudes (here max|$z_s$| up to {np.nanmax(amp[..., COORDINATES.index('z_s')]):.2g} m, "
+           f"max|$\\theta$| up to {np.nanmax(amp[..., COORDINATES.index('theta')]):.2g} rad) come from the paper's "
+           "bilateral tyre model: the tyre also pulls the wheel down\n(no lift-off, no bump stop), a property of "
+           "the model, not of a real car. ")
+    fig.suptitle(f"Stepped-sine frequency response (cf. Fig. 3): {_road(road.asdict(), skip=('f',))}; "
+                 f"{s.kinematics} kinematics\n$f$ = {s.fmin:g}..{s.fmax:g} Hz, df = {s.df:g} Hz, {s.dwell:g} s per "
+                 f"step, dt ~ {s.dt:g} s; amplitude = max|x| over the second half of each dwell"
+                 + ("" if res.complete else f" (incomplete: {res.done} of {res.n} steps)") + "\n" + big
+                 + "Paper's jumps and regions: orange marks on each panel's top edge."
+                 + _title_vehicle(s.params), fontsize=10)
     return fig
+
+
+def _segment_edges(times, n_segments: int) -> np.ndarray:
+    """The accumulation times bounding each of the n_segments segments (analysis.exponents splits
+    the intervals with np.array_split)."""
+    sizes = [len(p) for p in np.array_split(np.arange(len(times)), n_segments)]
+    dt = float(times[0]) if len(times) else 0.0
+    return dt * np.r_[0, np.cumsum(sizes)]
+
+
+def _bits_axis(ax, which: str = "right", label: str = r"$\lambda_1$ [1/s]"):
+    """A secondary y axis in 1/s (nats/s) next to a primary one in bits/s."""
+    sec = ax.secondary_yaxis(which, functions=(lambda b: b / BITS_PER_NAT, lambda n: n * BITS_PER_NAT))
+    sec.set_ylabel(label)
+    return sec
 
 
 def lyapunov_running(res, meta: dict) -> Figure:
-    """The running λ1 estimate of a LyapunovResult against the accumulation time."""
-    fig = Figure(figsize=(7, 4))
+    """The running λ1 estimate of a LyapunovResult against the accumulation time, in bits/s (1/s on
+    the right), with the estimate of each segment and the final value ± its standard error."""
+    fig = Figure(figsize=(8, 4.6), layout="constrained")
     ax = fig.subplots()
-    ax.plot(res.times, res.running, color="k", lw=1)
-    ax.axhline(res.lambda1, color="tab:red", lw=0.8,
-               label=f"lambda1 = {res.lambda1:.4f} +- {res.stderr:.4f} 1/s ({res.lambda1_bits:.4f} bits/s)")
+    b = BITS_PER_NAT
+    lam, err = float(res.lambda1) * b, float(res.stderr) * b
+    times, running = np.asarray(res.times), np.asarray(res.running) * b
+    ax.plot(times, running, color="k", lw=1, label=r"running $\lambda_1$")
+    ax.axhspan(lam - err, lam + err, color="tab:red", alpha=0.15, lw=0)
+    ax.axhline(lam, color="tab:red", lw=0.9,
+               label=rf"$\lambda_1$ = {lam:.4f} ± {err:.4f} bits/s ({res.lambda1:.4f} ± {res.stderr:.4f} 1/s)")
+    seg = np.asarray(getattr(res, "segments", np.empty(0)), float) * b
+    if seg.size and len(times):
+        edges = _segment_edges(times, len(seg))
+        ax.hlines(seg, edges[:-1], edges[1:], color="tab:blue", lw=2,
+                  label=f"the {len(seg)} segment estimates (their spread gives the ±)")
     ax.axhline(0, color="0.6", lw=0.5)
-    tail = res.running[len(res.running) // 20:]  # the first 5 % are O(1/t) noise: keep them off the scale
+    tail = np.r_[running[len(running) // 20:], seg]  # the first 5 % are O(1/t) noise: keep them off the scale
+    tail = tail[np.isfinite(tail)]
     if tail.size:
         lo, hi = min(tail.min(), 0.0), max(tail.max(), 0.0)
-        ax.set_ylim(lo - 0.2 * (hi - lo + 1e-3), hi + 0.2 * (hi - lo + 1e-3))
+        ax.set_ylim(lo - 0.2 * (hi - lo + 1e-3), hi + 0.35 * (hi - lo + 1e-3))
     ax.set_xlabel("accumulation time after the transient [s]")
-    ax.set_ylabel("running lambda1 [1/s]")
+    ax.set_ylabel(r"$\lambda_1$ [bits/s]")
+    _bits_axis(ax)
     road = meta["road"]
-    ax.set_title(f"alpha = {road['alpha']:g} deg, f = {road['f']:g} Hz, A = {road['A']:g} m, beta = {road['beta']:g} deg",
-                 fontsize=10)
-    ax.legend(fontsize=9)
-    fig.tight_layout()
+    ax.set_title(f"Largest Lyapunov exponent: {_road(road)}\n{_run_text(meta)}"
+                 + (f"; {meta['transient_s']:g} s transient" if "transient_s" in meta else "")
+                 + _title_vehicle(meta.get("params")), fontsize=10)
+    ax.legend(fontsize=8, loc="upper right")
     return fig
 
 
-def lyapunov_scan(values, lam, err, labels, strobe_zs, param: str, meta: dict) -> Figure:
-    """Fig. 5: (a) the z_s strobe points and (b) λ1 with its error against the scanned values."""
-    fig = Figure(figsize=(8, 7))
+def lyapunov_scan(values, lam, err, labels, strobe_zs, param: str, meta: dict, segments=None) -> Figure:
+    """Fig. 5: (a) the z_s strobe points and (b) λ1 (bits/s, 1/s on the right) with its standard
+    error against the scanned values; segments (n, n_segments) [1/s]: the segment estimates, in grey."""
+    fig = Figure(figsize=(8.5, 7.5), layout="constrained")
     a1, a2 = fig.subplots(2, 1, sharex=True)
+    values, labels, strobe_zs = np.asarray(values), np.asarray(labels), np.asarray(strobe_zs)
+    b = BITS_PER_NAT
+    if segments is not None:
+        seg = np.asarray(segments, float) * b
+        a2.plot(np.repeat(values, seg.shape[1]), seg.ravel(), "_", ms=5, mew=0.8, color="0.6", zorder=1,
+                label="segment estimates")
+    k = strobe_zs.shape[1]
+    ms = 2.0 if strobe_zs.size > 20000 else 3.0
     for lab, col in LABEL_COLORS.items():
         sel = labels == lab
         if not sel.any():
             continue
-        k = strobe_zs.shape[1]
-        a1.plot(np.repeat(values[sel], k), strobe_zs[sel].ravel(), ",", color=col, alpha=0.8)
-        a2.errorbar(values[sel], lam[sel], yerr=err[sel], fmt=".", ms=3, lw=0.6, color=col, label=lab)
-    a1.set_ylabel("z_s at t = k/f [m]")
+        a1.plot(np.repeat(values[sel], k), strobe_zs[sel].ravel(), ".", ms=ms, mew=0, color=col, alpha=0.7,
+                rasterized=True)
+        a2.errorbar(values[sel], np.asarray(lam)[sel] * b, yerr=np.asarray(err)[sel] * b, fmt="o", ms=3.5, lw=0.8,
+                    capsize=1.5, color=col, label=f"{lab} ({int(sel.sum())})", zorder=2)
+    a1.set_ylabel("$z_s$ at $t = k/f$ [m]")
     a1.set_title("(a) stroboscopic points of the reference trajectory", loc="left", fontsize=10)
     a2.axhline(0, color="0.5", lw=0.5)
-    a2.set_ylabel("lambda1 [1/s]")
-    a2.set_xlabel(f"{param} [{PARAM_UNITS.get(param, '')}]")
-    a2.set_title(f"(b) largest Lyapunov exponent ({meta['transient_s']:g} s transient, "
+    a2.set_ylabel(r"$\lambda_1$ [bits/s]")
+    _bits_axis(a2)
+    a2.set_xlabel(axis_label(param))
+    a2.set_title(f"(b) largest Lyapunov exponent ± standard error ({meta['transient_s']:g} s transient, "
                  f"{meta['duration_s']:g} s accumulated)", loc="left", fontsize=10)
     a2.legend(fontsize=8)
     road = meta["road"]
-    fig.suptitle(f"A = {road['A']:g} m, f = {road['f']:g} Hz, beta = {road['beta']:g} deg"
-                 + ("" if param == "alpha" else f", alpha = {road['alpha']:g} deg"), fontsize=10)
-    fig.tight_layout()
+    fig.suptitle(f"Largest Lyapunov exponent against {tex(param)} (cf. Fig. 5): {_road(road, skip=(param,))}\n"
+                 f"{_run_text(meta)}" + _title_vehicle(meta.get("params")), fontsize=10)
     return fig
 
 
@@ -317,8 +514,8 @@ def chaosmap(x, y, lambda1, label, period, meta: dict, branches=("none",)) -> Fi
     # (lambda1 < 0, k not found), quasi-periodic, chaotic, divergent
     names = ("not computed", "period 1", "period 2", "period 3", "period 4", "period 5-16",
              "periodic (lambda1 < 0, k not found)", "quasi-periodic", "chaotic", "divergent")
-    colours = ("white", "#c6dbef", "#6baed6", "#2171b5", "#08306b", "#6a51a3", "#9ecae1", "tab:orange",
-               "tab:red", "k")
+    colours = ("white", "#c6dbef", "#6baed6", "#2171b5", "#08306b", "#6a51a3", "#9ecae1",
+               *(LABEL_COLORS[k] for k in ("quasi-periodic", "chaotic", "divergent")))
     cat = np.select([label == 1, label == 2, label == 3, label == 4], [
         np.where(period == 0, 6, np.clip(period, 1, 5)), 7, 8, 9], 0)
     lam = np.where(np.isfinite(lambda1), lambda1, np.nan)
