@@ -26,7 +26,8 @@ import numpy as np
 from analysis.exponents import lyapunov, lyapunovspectrum
 
 from .engine import FD_EPS, period_map, simulate, tangent_map
-from .jobs import cli, figures, output, paper
+from .jobs import cli, figures, output, paper, recorded, runner
+from .jobs import scan as scans
 from .engine import settle
 from .jobs.exponents import WOLF_EVERY, label_values, lambda1_many, wolf_per_coordinate
 from .model import COORDINATES, PARAM_UNITS, UNITS, ParameterError, timestep_for
@@ -46,8 +47,10 @@ def build_parser() -> cli.ArgumentParser:
                help="separation of the two trajectories (default 1e-8)")
     g.add_argument("--spectrum", action="store_true", help="also the QR spectrum (MuJoCo FD tangent maps)")
     g.add_argument("--wolf", action="store_true", help="also Wolf et al. (1985) per coordinate, as the paper")
+    recorded.add_argument(g, "Wolf per coordinate (--wolf; nothing else)")
     cli.add_scan_arguments(p.add_argument_group("scan (Fig. 5)"), default=None, example="40,58,120")
     cli.add_model_arguments(p, early_exit=True)
+    runner.add_arguments(p, default=None)
     cli.option(p, "--out", cli.Text("a folder"), default=str(DEFAULT_OUT), help=f"output folder (default {DEFAULT_OUT})")
     return p
 
@@ -79,16 +82,36 @@ def scan(args, argv, params, road, transient, duration, steps_per_period, thread
     cli.check_budget("--duration/--values/--num", (duration, len(values)), memory=3 * 8 * len(values) * (n + 14 * keep),
                      folder=out, force=args.force)
     stem = f"lyapunov_{args.param}"
+    runner.check_scheduler(args.scheduler)
     out = output.claim(out, (f"{stem}.npz", f"{stem}.png"))
     t0 = time.perf_counter()
-    bar = cli.progress(nt + n, f"lyapunov {args.param}", "period")
-    try:
-        res = lambda1_many(ps, rs, transient=nt, periods=n, kinematics=args.kinematics,
-                           steps_per_period=steps_per_period, threads=threads, d0=d0, n_segments=segments,
-                           keep=keep, early_exit=args.early_exit, progress=lambda k: bar.update(1),
-                           model_path=args.model)
-    finally:
-        bar.close()
+    task = dict(transient=nt, periods=n, kinematics=args.kinematics, steps_per_period=steps_per_period,
+                threads=threads, d0=d0, n_segments=segments, keep=keep, early_exit=args.early_exit,
+                model_path=args.model)
+    with runner.Runner(args.scheduler, connect_timeout=args.connect_timeout) as run:
+        ran_on = runner.describe(run)
+        if run.in_process:  # one batch of all values, a bar per period
+            bar = cli.progress(nt + n, f"lyapunov {args.param}", "period")
+            try:
+                res = lambda1_many(ps, rs, progress=lambda k: bar.update(1), **task)
+            finally:
+                bar.close()
+        else:  # blocks of values on the cluster's workers (one thread each), put back in order
+            block = max(1, -(-len(ps) // (4 * run.parallelism)))
+            key = f"lyapunov-{scans.fingerprint(dict(task, values=values, params=params.asdict(), road=road.asdict()))[:16]}"
+            tasks = [(f"{key}-{lo}", dict(task, params=ps[lo:lo + block], roads=rs[lo:lo + block], threads=1))
+                     for lo in range(0, len(ps), block)]
+            parts = {}
+            bar = cli.progress(len(ps), f"lyapunov {args.param}", "value")
+
+            def finished(k, r):
+                parts[k] = r
+                bar.update(len(r.lambda1))
+            try:
+                run.run(scans.lambda1_task, tasks, finished)
+            finally:
+                bar.close()
+            res = scans.concat_lambda1([parts[k] for k, _ in tasks])
     labels, period = label_values(res.states, res.lambda1, res.stderr, ~res.ok)
     spp = int(round(rs[0].period / timestep_for(ps[0], rs[0], steps_per_period)))
     meta = output.metadata(command=output.command_line("fullcar_mj.lyapunov", argv), job="lyapunov-scan",
@@ -101,13 +124,13 @@ def scan(args, argv, params, road, transient, duration, steps_per_period, thread
                            units={"lambda1": "1/s (nats/s)", "lambda1_bits": "bits/s",
                                   args.param: PARAM_UNITS.get(args.param, "SI")},
                            wall_s=round(time.perf_counter() - t0, 3), early_exit=settle.metadata(args.early_exit),
-                           failed={float(v): r for v, r in zip(values, res.reason) if r})
+                           failed={float(v): r for v, r in zip(values, res.reason) if r}, **ran_on)
     output.save_npz(out / f"{stem}.npz", meta, values=values, lambda1=res.lambda1, lambda1_err=res.stderr,
                     lambda1_bits=res.lambda1_bits, lambda1_err_bits=res.stderr_bits, label=labels, period=period,
                     diverged=~res.ok, strobe=res.states, param=np.array(args.param),
                     stopped=np.where(res.settled_at > 0, res.settled_at, nt + n))
     output.save_figure(figures.lyapunov_scan(values, res.lambda1, res.stderr, labels, res.states[:, :, 0],
-                                             args.param, meta), out / f"{stem}.png", meta)
+                                             args.param, meta, segments=res.segments), out / f"{stem}.png", meta)
     for v, r in zip(values, res.reason):
         if r:
             print(f"warning: {args.param} = {v:g}: {r}")
@@ -120,6 +143,8 @@ def scan(args, argv, params, road, transient, duration, steps_per_period, thread
 @cli.job
 def main(argv: list[str] | None = None) -> int:
     args, params, road, steps_per_period, threads = cli.parse_job(build_parser(), argv)
+    if args.source is not None:
+        return recorded.wolf_job(build_parser(), args, argv)
     transient, duration, segments, d0 = args.transient, args.duration, args.segments, args.d0
     if args.param is not None:
         if args.spectrum or args.wolf:
@@ -127,6 +152,8 @@ def main(argv: list[str] | None = None) -> int:
         return scan(args, argv, params, road, transient, duration, steps_per_period, threads, d0, segments, args.out)
     if args.start is not None or args.stop is not None or args.num is not None or args.values is not None:
         raise ParameterError("--start/--stop/--num/--values", "without --param", "only with --param")
+    if args.scheduler is not None:
+        raise ParameterError("--scheduler", args.scheduler, "only with --param (one point runs in this process)")
 
     nt, n = int(round(transient * road.f)), int(round(duration * road.f))
     if n < 2 * segments:
@@ -199,8 +226,12 @@ def main(argv: list[str] | None = None) -> int:
             print(f"  Wolf {name:6s}: {val} bits/s   (paper {w['paper_bits']:.3f})")
     if args.spectrum:
         sp = result["spectrum"]
-        print("  spectrum [1/s]: " + " ".join(f"{x:.4f}" for x in sp["exponents"][:4]) + " ... "
-              f"sum {sp['sum']:.4f}")
+        print(f"  QR spectrum [1/s] (sum {sp['sum']:.4f}; 'zero' = within 2 standard errors of 0: a forced "
+              "system has no neutral direction, so such an exponent is an estimate that has not converged "
+              "away from 0, not evidence of hyperchaos):")
+        for i, (x, e) in enumerate(zip(sp["exponents"], sp["stderr"]), start=1):
+            sign = "positive" if x > 2 * e else "negative" if x < -2 * e else "zero"
+            print(f"    lambda{i:<2d} = {x:+.4f} ± {e:.4f}  ({sign})")
     print(f"wrote {out / 'lyapunov.json'} and {out / 'lyapunov.png'} ({time.perf_counter() - t0:.1f} s)")
     return 0
 

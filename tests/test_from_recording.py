@@ -202,17 +202,9 @@ def test_wolf_from_a_recording_equals_the_lyapunov_jobs_simulation(rrds):
         recorded.wolf(src, 6.0, 40.0)
 
 
-def _lyapunov_with_from():
-    """fullcar_mj.lyapunov's parser with the option its two lines add."""
-    p = lyapunov.build_parser()
-    recorded.add_argument(p, "Wolf per coordinate")
-    return p
-
-
 def test_the_lyapunov_job_gets_wolf_from_a_recording_with_wolf_job(rrds, tmp_path, capsys):
-    p = _lyapunov_with_from()
     argv = ["--from", str(rrds["every8"]), "--wolf", "--transient", "6", "--duration", "25", "--out", str(tmp_path / "l")]
-    assert recorded.wolf_job(p, p.parse_args(argv), argv) == 0
+    assert lyapunov.main(argv) == 0
     res = json.loads((tmp_path / "l" / "lyapunov.json").read_text())
     want, _ = recorded.wolf(recorded.open_source(rrds["every8"]), 6.0, 25.0)
     assert res["wolf"] == json.loads(json.dumps(want))
@@ -220,7 +212,7 @@ def test_the_lyapunov_job_gets_wolf_from_a_recording_with_wolf_job(rrds, tmp_pat
     assert res["meta"]["road"]["alpha"] == 58.0 and "Wolf z_s" in capsys.readouterr().out
     for bad in (["--spectrum"], ["--alpha", "30"], ["--d0", "1e-9"], ["--values", "40,58"]):
         argv2 = argv[:-1] + [str(tmp_path / "bad")] + bad
-        rc = cli.run(lambda a: recorded.wolf_job(p, p.parse_args(a), a), argv2)
+        rc = cli.run(lyapunov.main, argv2)
         _one_line_error(capsys, rc, bad[0], "--from")
     assert not (tmp_path / "bad").exists()
 

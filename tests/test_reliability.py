@@ -17,12 +17,12 @@ import numpy as np
 import pytest
 
 import fullcar_mj as fc
-from fullcar_mj import bifurcate, continuation, lyapunov, poincare, replay, reproduce, sweep, timeresponse
+from fullcar_mj import bifurcate, chaosmap, continuation, lyapunov, poincare, replay, reproduce, sweep, timeresponse
 from fullcar_mj.engine import stepped_sine
 from fullcar_mj.jobs import cli, output
 
 JOBS = {"bifurcate": bifurcate, "poincare": poincare, "timeresponse": timeresponse, "lyapunov": lyapunov,
-        "sweep": sweep, "replay": replay, "reproduce": reproduce, "continuation": continuation}
+        "sweep": sweep, "replay": replay, "reproduce": reproduce, "continuation": continuation, "chaosmap": chaosmap}
 HOSTILE = ("0", "-1", "nan", "inf", "-inf", "1e300", "abc", "")
 
 

@@ -1,0 +1,175 @@
+"""2-D chaos maps: lambda1, label and period over a grid of two parameters, on a Dask cluster.
+
+    python -m fullcar_mj.chaosmap                                    # the committed example (docs/chaosmap.md)
+    python -m fullcar_mj.chaosmap --x alpha=0:350:36 --y A=0.02:0.1:9  # any two road or vehicle parameters
+    python -m fullcar_mj.chaosmap --x A=0.02,0.04,0.06 --y f=3:4:11 --scheduler tcp://HOST:8786
+
+Every grid point is labelled exactly as `bifurcate --lyapunov` labels a value (jobs.scan.label_runs):
+--periods forcing periods from rest at t = 0 (Fig. 4; or, with --follow, from the end state of
+its neighbour along --follow-axis), the last --keep strobe points, lambda1 from the Floquet
+multipliers of a run that stopped on a stable orbit or else Benettin continued from its end state,
+and the label (periodic with period k, quasi-periodic, chaotic, divergent). Tiles of points run on
+a Dask LocalCluster (one worker process per core, one thread each; --scheduler: an existing
+cluster) and are written to map.zarr when complete; --resume computes only the missing ones.
+map.png: lambda1 (diverging colours centred on 0) and the label/period map, with the lines of the
+paper's Fig. 4 and Fig. 3 where they cross the grid.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import shutil
+import time
+from pathlib import Path
+
+import numpy as np
+
+from .engine import settle
+from .jobs import cli, figures, output, runner, scan
+from .model import COORDINATES, PARAM_UNITS, ParameterError, timestep_for
+
+DEFAULT_OUT = Path("results/chaosmap")
+#: the committed example (docs/chaosmap.md): alpha 0..354 deg by 6 deg, f 2.5..6 Hz by 0.1 Hz
+DEFAULT_X, DEFAULT_Y = "alpha=0:354:60", "f=2.5:6:36"
+LYAPUNOV_PERIODS = 400
+#: a tile is about this many seconds of one worker thread, so that scheduling (ms) is negligible
+TILE_SECONDS = 5.0
+#: RK4 steps per second of one thread through the batch and the compiled callback (measured, NOTES)
+STEPS_PER_SECOND = 1.5e5
+STORE, FIGURE = "map.zarr", "map.png"
+
+
+def build_parser() -> cli.ArgumentParser:
+    p = cli.ArgumentParser(prog=cli.prog("fullcar_mj.chaosmap"), description=__doc__.split("\n\n")[0])
+    g = p.add_argument_group("grid")
+    cli.option(g, "--x", scan.Axis(), default=DEFAULT_X, metavar="NAME=START:STOP:NUM|NAME=V1,V2,...",
+               help=f"first parameter (columns; stop inclusive): {scan.Axis.allowed} (default {DEFAULT_X})")
+    cli.option(g, "--y", scan.Axis(), default=DEFAULT_Y, metavar="NAME=START:STOP:NUM|NAME=V1,V2,...",
+               help=f"second parameter (rows), the same way (default {DEFAULT_Y})")
+    cli.option(g, "--follow", cli.Choice(scan.FOLLOW), default="none",
+               help="none (every point from rest, as Fig. 4; default), up / down (along --follow-axis, each point "
+                    "from the end state of the one before, phase-continuous), both (two branches: up, then down)")
+    cli.option(g, "--follow-axis", cli.Choice(("x", "y")), default="x", help="the axis --follow runs along (default x)")
+    cli.option(g, "--tile-points", cli.Int(1, 10**5), default=None,
+               help=f"grid points per tile (default: about {TILE_SECONDS:g} s of one worker; a followed line is one tile)")
+    r = p.add_argument_group("runs")
+    cli.option(r, "--periods", cli.Int(1), default=300, help="forcing cycles per run (default 300)")
+    cli.option(r, "--keep", cli.Int(4), default=100, help="stroboscopic points kept per run (default 100; the "
+               "label needs at least 4)")
+    cli.option(r, "--lyapunov-periods", cli.Int(20), default=LYAPUNOV_PERIODS,
+               help=f"accumulated periods of lambda1 per point (default {LYAPUNOV_PERIODS}, as bifurcate)")
+    cli.add_model_arguments(p, early_exit=True)
+    runner.add_arguments(p, default="local", local=True)
+    p.add_argument("--resume", action="store_true", help="compute only the tiles missing from an existing "
+                   "map.zarr made with the same settings")
+    cli.option(p, "--out", cli.Text("a folder"), default=str(DEFAULT_OUT), help=f"output folder (default {DEFAULT_OUT})")
+    return p
+
+
+def _differences(old: dict, new: dict) -> list[str]:
+    return sorted(k for k in set(old) | set(new) if old.get(k) != new.get(k))
+
+
+@cli.job
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    (xname, xs), (yname, ys) = args.x, args.y
+    for opt, name in (("--x", xname), ("--y", yname)):
+        if getattr(args, name, None) is not None or name in dict(args.set):
+            given = f"--{name}" if getattr(args, name, None) is not None else f"--set {name}=..."
+            raise ParameterError(given, f"with {opt} {name}", f"unset: {opt} scans {name}")
+    params, road = cli.model_from_args(args)
+    steps = args.steps_per_period
+    if args.keep > args.periods:
+        raise ParameterError("--keep", args.keep, f"<= --periods = {args.periods}")
+    branches = ("up", "down") if args.follow == "both" else (args.follow,)
+    nb, ny, nx = len(branches), len(ys), len(xs)
+    # the figure holds label, period, lambda1 and its error of the whole grid (and copies)
+    cli.check_budget("--x/--y", f"{nx} x {ny} points", memory=4 * nb * nx * ny * scan.BYTES_PER_POINT,
+                     disk=nb * nx * ny * scan.BYTES_PER_POINT, folder=args.out, force=args.force)
+    scan.check_grid(args.x, args.y, params, road, steps)
+    spp = round(road.period / timestep_for(params, road, steps))
+    s = scan.ScanSettings(periods=args.periods, keep=args.keep, lyapunov_periods=args.lyapunov_periods,
+                          kinematics=args.kinematics, steps_per_period=steps, early_exit=args.early_exit,
+                          threads=args.threads, model_path=args.model)
+    per_point = (s.periods + 2 * (s.align_periods + s.lyapunov_periods)) * spp / STEPS_PER_SECOND
+    points = args.tile_points or max(1, round(TILE_SECONDS / per_point))
+    shape = scan.tile_shape(nx, ny, points, args.follow, args.follow_axis == "x")
+    scheduler = runner.check_scheduler(args.scheduler)
+    output.check_folder(args.out)
+    settings = json.loads(output.to_json(dict(
+        x=dict(name=xname, values=xs), y=dict(name=yname, values=ys), params=params.asdict(), road=road.asdict(),
+        periods=s.periods, keep=s.keep, lyapunov_periods=s.lyapunov_periods, align_periods=s.align_periods,
+        kinematics=s.kinematics, steps_per_period=spp, early_exit=s.early_exit, follow=args.follow,
+        follow_axis=args.follow_axis, tile=list(shape), model_sha256=scan.file_digest(args.model))))
+    fp = scan.fingerprint(settings)
+    t0 = time.perf_counter()
+    with runner.Runner(scheduler, workers=args.workers, dashboard=args.dashboard,
+                       connect_timeout=args.connect_timeout) as run:
+        out = output.claim(args.out, (FIGURE,), resume=args.resume)
+        store = scan.MapStore(out / STORE, args.x, args.y, branches, shape)
+        meta = output.metadata(
+            command=output.command_line("fullcar_mj.chaosmap", argv), job="chaosmap", **settings,
+            initial_state="zero at t = 0 (as Fig. 4)" if args.follow == "none" else
+            f"continued ({args.follow} along {args.follow_axis}): each point from the end state of the one before "
+            "(time restarts at 0 after whole periods: the road phase is continuous); a line starts from rest",
+            model=str(Path(args.model).resolve()), state_order=list(COORDINATES), label_codes=list(scan.LABEL_CODES),
+            units={xname: PARAM_UNITS.get(xname, "SI"), yname: PARAM_UNITS.get(yname, "SI"), "lambda1": "1/s"},
+            early_exit_rule=settle.metadata(s.early_exit), fingerprint=fp, **runner.describe(run))
+        if args.resume and store.path.exists():
+            old = store.attrs()
+            if old.get("fingerprint") != fp:
+                diff = _differences(old.get("settings", {}), settings) or ["the store's layout"]
+                raise ParameterError("--resume", str(store.path), "a store made with the same settings",
+                                     "it was made with other " + ", ".join(diff) + "; run without --resume to replace it")
+            done = store.done().reshape(nb, ny, nx)
+        else:
+            if store.path.is_symlink() or (store.path.exists() and not (store.path / ".zgroup").is_file()):
+                raise ParameterError("--out", str(out), f"a folder whose {STORE} is a map store (or absent)",
+                                     f"{store.path} is something else; not replaced")
+            if store.path.exists():
+                shutil.rmtree(store.path)
+            store.create(dict(title="fullcar-mj chaos map", fingerprint=fp, settings=settings, complete=False,
+                              meta=json.loads(output.to_json(meta)), label_codes=list(scan.LABEL_CODES),
+                              dims=list(store.dims)))
+            done = np.zeros((nb, ny, nx), bool)
+        every = scan.tiles(ny, nx, shape)
+        todo = {f"chaosmap-{fp[:16]}-{i}-{j}": (ysl, xsl) for i, j, ysl, xsl in every
+                if not done[:, ysl, xsl].all()}
+        task_s = s if run.in_process else dataclasses.replace(s, threads=1)  # one thread per worker
+        tasks = [(key, dict(settings=task_s, params=params, road=road, x=(xname, xs[xsl]), y=(yname, ys[ysl]),
+                            follow=args.follow, follow_axis=args.follow_axis)) for key, (ysl, xsl) in todo.items()]
+        bar = cli.progress(len(todo), f"chaosmap {yname} x {xname} ({nx * ny} points)", "tile")
+        computed = []
+
+        def finished(key, result):
+            store.write(*todo[key], result)
+            computed.append(key)
+            bar.update(1)
+
+        try:
+            run.run(scan.map_tile, tasks, finished)
+        except KeyboardInterrupt:
+            print(f"kept {len(every) - len(todo) + len(computed)} of {len(every)} tiles in {store.path} "
+                  "(rerun with --resume for the others)")
+            raise
+        finally:
+            bar.close()
+    wall = time.perf_counter() - t0
+    store.update_attrs(complete=True, tiles=len(every), tiles_computed_last_run=len(computed),
+                       wall_s_last_run=round(wall, 3))
+    ds = store.load()
+    cube = {k: ds[k].values.reshape(nb, ny, nx) for k in ("lambda1", "label", "period")}
+    output.save_figure(figures.chaosmap((xname, xs), (yname, ys), cube["lambda1"], cube["label"], cube["period"],
+                                        meta, branches=branches), out / FIGURE, meta)
+    codes = cube["label"].ravel()
+    counts = ", ".join(f"{name}: {int((codes == i).sum())}" for i, name in enumerate(scan.LABEL_CODES)
+                       if (codes == i).any())
+    print(f"wrote {store.path} and {out / FIGURE} ({nb * nx * ny} points in {len(every)} tiles of {shape[0]} x "
+          f"{shape[1]}; computed {len(computed)} tiles, {len(every) - len(todo)} were done; {wall:.1f} s; {counts})")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(cli.run(main))
