@@ -20,6 +20,7 @@ import fullcar_mj as fc
 from fullcar_mj import bifurcate, chaosmap, continuation, lyapunov, poincare, replay, reproduce, sweep, timeresponse
 from fullcar_mj.engine import stepped_sine
 from fullcar_mj.jobs import cli, output
+from interrupt import Interrupt
 
 JOBS = {"bifurcate": bifurcate, "poincare": poincare, "timeresponse": timeresponse, "lyapunov": lyapunov,
         "sweep": sweep, "replay": replay, "reproduce": reproduce, "continuation": continuation, "chaosmap": chaosmap}
@@ -233,24 +234,6 @@ def test_a_folder_made_for_a_failed_run_is_removed_again(tmp_path, capsys):
 # 2. sweep checkpoints: resumed bit for bit from any point, a broken one refused
 
 
-class _Interrupt:
-    """A progress bar whose update() raises KeyboardInterrupt on its n-th call."""
-
-    def __init__(self, n):
-        self.n = n
-
-    def __call__(self, *args, **kwargs):
-        return self
-
-    def update(self, k):
-        self.n -= 1
-        if self.n == 0:
-            raise KeyboardInterrupt
-
-    def close(self):
-        pass
-
-
 GRID = ["--fmin", "3.0", "--fmax", "3.2", "--df", "0.05", "--dwell", "3.2", "--settle", "2"]
 
 
@@ -262,7 +245,7 @@ def _arrays(path):
 def test_ctrl_c_in_the_settling_dwells_resumes_bit_for_bit(tmp_path, monkeypatch):
     out = tmp_path / "run"
     with monkeypatch.context() as mp:
-        mp.setattr(cli, "progress", _Interrupt(3))  # during the second settling dwell
+        mp.setattr(cli, "progress", Interrupt(3))  # during the second settling dwell
         assert cli.run(sweep.main, GRID + ["--out", str(out)]) == 130
     with np.load(out / stepped_sine.CHECKPOINT_FILE) as z:
         assert int(z["done"]) == 0 and not bool(z["settled"])

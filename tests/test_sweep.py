@@ -12,6 +12,7 @@ from fullcar_mj.engine import stepped_sine
 from fullcar_mj.jobs import cli, paper
 from fullcar_mj.model import COORDINATES, Params, Road, public_from_qpos
 from fullcar_mj.reference import ode
+from interrupt import Interrupt
 
 TINY = ["--fmin", "5.0", "--fmax", "5.2", "--df", "0.1", "--dwell", "1.5"]
 
@@ -97,30 +98,11 @@ def test_resume_equals_an_uninterrupted_run_bit_for_bit(tmp_path):
     assert np.isfinite(a["amp"]).all() and (a["period"] != 1).any()
 
 
-class _Interrupt:
-    """A progress bar whose update() raises KeyboardInterrupt on its n-th call (mid-dwell: each
-    dwell makes two calls), as Ctrl-C would between two batch calls."""
-
-    def __init__(self, n):
-        self.n = n
-
-    def __call__(self, *args, **kwargs):
-        return self
-
-    def update(self, k):
-        self.n -= 1
-        if self.n == 0:
-            raise KeyboardInterrupt
-
-    def close(self):
-        pass
-
-
 def test_ctrl_c_keeps_finished_dwells_and_resume_continues_exactly(tmp_path, monkeypatch):
     grid = ["--fmin", "5.1", "--fmax", "5.3", "--df", "0.05", "--dwell", "1.5", "--checkpoint-every", "10"]
     out = tmp_path / "run"
     with monkeypatch.context() as mp:
-        mp.setattr(cli, "progress", _Interrupt(2 * 3 + 1))  # settle + 2 dwells, then half a dwell
+        mp.setattr(cli, "progress", Interrupt(2 * 3 + 1))  # settle + 2 dwells, then half a dwell
         assert run_cli(grid + ["--out", str(out)]) == 130
     ck = load(out / stepped_sine.CHECKPOINT_FILE)
     assert int(ck["done"]) == 2
