@@ -79,13 +79,15 @@ def test_every_claim_row_is_filled_from_computed_data(smoke):
     (r5,) = [r for r in rows if r["figure"] == "Fig. 5"]
     assert r5["ours"].startswith(f"chaotic {(lab5 == 'chaotic').sum()}, periodic {(lab5 == 'periodic').sum()}")
 
-    # the Lyapunov values: the job's JSON, per coordinate, next to the paper's
+    # the Lyapunov values: the job's JSON; the Wolf rows: the study's, per coordinate, next to the paper's
     lyap = json.loads((smoke / "cache/lyapunov/lyapunov.json").read_text())
     sec4 = [r for r in rows if r["figure"] == "Sec. 4"]
-    assert sec4[0]["ours"].startswith(f"lambda1 = {lyap['lambda1_bits']:.4f} +- ")
-    for r, name in zip(sec4[1:], COORDINATES):
-        assert r["paper"] == f"{PAPER_WOLF_BITS[name]:g} bits/s"
-        assert r["ours"] == f"{lyap['wolf'][name]['lambda1_bits']:.3f} +- {lyap['wolf'][name]['stderr_bits']:.3f} bits/s"
+    assert sec4[0]["ours"].startswith(f"lambda1 = {lyap['lambda1_bits']:.4f} ± ")
+    study = json.loads((smoke / "cache/wolf/wolfstudy.json").read_text())
+    assert len(sec4) == 1 + len(COORDINATES)
+    for r, row, name in zip(sec4[1:], study["rows"], COORDINATES):
+        assert r["paper"] == f"{PAPER_WOLF_BITS[name]:g} bits/s" == row[1]
+        assert [r[k] for k in ("claim", "ours", "status")] == [row[0], row[2], row[5]]
 
 
 def test_report_has_every_figure_and_the_table(smoke):
@@ -121,7 +123,7 @@ def test_only_runs_a_subset_and_the_report_says_what_is_missing(tmp_path):
     assert reproduce.main(["--fidelity", "smoke", "--only", "fig7,fig6", "--out", str(tmp_path)]) == 0
     assert sorted(p.name for p in (tmp_path / "cache").iterdir()) == ["fig6", "fig7"]
     meta, rows = _claims(tmp_path)
-    assert sorted(meta["absent"]) == ["fig3", "fig4", "fig5", "lyapunov", "orbits_alpha", "orbits_f"] and rows == []
+    assert sorted(meta["absent"]) == ["fig3", "fig4", "fig5", "lyapunov", "orbits_alpha", "orbits_f", "wolf"] and rows == []
     assert "--only fig3` makes it" in (tmp_path / "REPORT.md").read_text()
 
 
@@ -159,7 +161,7 @@ def test_an_interrupted_sweep_stage_resumes_bit_for_bit(smoke, tmp_path, capsys)
 
 
 def test_every_stage_output_names_the_command_that_made_it(smoke):
-    data = {"fig3": "sweep.npz", "fig4": "bifurcation.npz", "fig5": "lyapunov_alpha.npz",
+    data = {"fig3": "sweep.npz", "fig4": "bifurcation.npz", "fig5": "lyapunov_alpha.npz", "wolf": "wolfstudy.npz",
             "fig6": "poincare.npz", "fig7": "timeresponse.npz", "orbits_f": "branch.npz", "orbits_alpha": "branch.npz"}
     for name in stages.STAGES:
         folder = smoke / "cache" / name

@@ -211,33 +211,25 @@ def fig5_claim(folder: Path) -> Claim:
 
 
 def lyapunov_claims(folder: Path) -> list[Claim]:
-    """Section 4: the seven Wolf exponents (bits/s) and the chaos at alpha = 58 deg they support."""
+    """Section 4: the motion at alpha = 58 deg is chaotic (the system's lambda1 > 0). The seven Wolf
+    values per coordinate are the wolf stage's (wolf_claims)."""
     res = json.loads((folder / "lyapunov.json").read_text())
     lam, err = res["lambda1_bits"], res["lambda1_err_bits"]
     window = f"t = {res['transient_s']:g}-{res['transient_s'] + res['duration_s']:g} s"
     nsig = lam / err if err > 0 else float("inf")
-    out = [Claim("Sec. 4", "the motion at alpha = 58 deg is chaotic (dominant exponent > 0)",
-                 f"> 0 ({min(paper.WOLF_BITS.values()):g}-{max(paper.WOLF_BITS.values()):g} "
-                 "bits/s by signal)", f"lambda1 = {lam:.4f} +- {err:.4f} bits/s (Benettin, {window})",
-                 f"{nsig:+.1f} standard errors from 0",
-                 "the system's exponent: positive, so chaotic" if nsig > 3 else
-                 "not positive beyond 3 standard errors", "agrees" if nsig > 3 else "differs")]
-    for name in COORDINATES:
-        w = res["wolf"][name]
-        paper_value = w["paper_bits"]
-        if w["lambda1_bits"] is None:
-            out.append(Claim("Sec. 4", f"Wolf exponent of {name}", f"{paper_value:g} bits/s",
-                             "no estimate", "not computed", f"Wolf's method failed: {w['reason']}", "missing"))
-            continue
-        x, e = w["lambda1_bits"], w["stderr_bits"]
-        ratio = x / paper_value if paper_value else float("inf")
-        same_sign = (x > 0) == (paper_value > 0)
-        out.append(Claim("Sec. 4", f"Wolf exponent of {name} ({window})", f"{paper_value:g} bits/s",
-                         f"{x:.3f} +- {e:.3f} bits/s", f"{x - paper_value:+.3f} bits/s ({ratio:.3g} x the paper's)",
-                         f"{'positive' if x > 0 else 'not positive'}, {'as' if same_sign else 'unlike'} the "
-                         f"paper's; the system's lambda1 is {lam:.3f} bits/s, which every signal should give",
-                         "agrees" if abs(x - paper_value) <= max(3 * e, 0.05) else "differs"))
-    return out
+    return [Claim("Sec. 4", "the motion at alpha = 58 deg is chaotic (dominant exponent > 0)",
+                  f"> 0 ({min(paper.WOLF_BITS.values()):g}-{max(paper.WOLF_BITS.values()):g} "
+                  "bits/s by signal)", f"lambda1 = {lam:.4f} ± {err:.4f} bits/s (Benettin, {window})",
+                  f"{nsig:+.1f} standard errors from 0",
+                  "the system's exponent: positive, so chaotic" if nsig > 3 else
+                  "not positive beyond 3 standard errors", "agrees" if nsig > 3 else "differs")]
+
+
+def wolf_claims(folder: Path) -> list[Claim]:
+    """Section 4: the seven Wolf exponents (bits/s) against the study over Wolf's settings
+    (fullcar_mj.wolfstudy; jobs.wolf_claims.wolf_rows gives each row and its status)."""
+    summary = json.loads((folder / "wolfstudy.json").read_text())
+    return [Claim("Sec. 4", *row) for row in summary["rows"]]
 
 
 def claims_for(stage: str, folder: Path, others: dict | None = None) -> list[Claim]:
@@ -256,6 +248,8 @@ def claims_for(stage: str, folder: Path, others: dict | None = None) -> list[Cla
         return [fig5_claim(folder)]
     if stage == "lyapunov":
         return lyapunov_claims(folder)
+    if stage == "wolf":
+        return wolf_claims(folder)
     return []
 
 

@@ -63,6 +63,8 @@ FIGURES = {
     "fig6": "10 000 stroboscopic points (x, dx/dt) of the seven coordinates at alpha = 58 deg, "
             "f = 3.2 Hz: strange attractors (folded, layered point clouds).",
     "fig7": "z_s(t) of the chaotic motion at alpha = 58 deg: beat-like bursts that come at random.",
-    "lyapunov": "no figure: section 4 gives Wolf's dominant exponent of each coordinate's time series, "
-                "t = 200-1700 s, in bits/s.",
+    "lyapunov": "no figure: section 4 calls the motion at alpha = 58 deg chaotic, from the positive dominant "
+                "exponents of its time series.",
+    "wolf": "no figure: section 4 gives Wolf's dominant exponent of each coordinate's time series, "
+            "t = 200-1700 s, in bits/s (0.001 to 0.501 bits/s).",
 }

@@ -72,9 +72,18 @@ def _our_figure_note(name: str, folder: Path) -> str:
                 f"{', '.join(f'{s:g}' for s in m['stops'])} {unit} ({ends}; {m['wall_s']:.0f} s); |P(x) - x| <= "
                 f"{m['tolerances']['residual']:g}, bifurcations located to {m['tolerances']['locate']:g} {unit}. "
                 f"Bifurcations: {found} (docs/continuation.md).")
+    if name == "wolf":
+        w = json.loads((folder / "wolfstudy.json").read_text())
+        lz = w["lorenz"]
+        return (f"Wolf's method on each coordinate over t = {w['window_s'][0]:g}-{w['window_s'][1]:g} s for every "
+                f"setting of a grid ({w['wall_s']['car']:.0f} s) and on Lorenz as a check "
+                + (f"({lz['best']['mean']:.3f} per time unit at the most consistent reasonable setting against "
+                   f"{lz['target_nats']:g}); " if lz.get("best") else "(no consistent Lorenz setting); ")
+                + "the figure shows every estimate, the reasonable settings in colour "
+                f"(docs/wolf-study.md). The system's lambda1 over the same window: {w['lambda1_bits']:.3f} bits/s.")
     res = json.loads((folder / "lyapunov.json").read_text())
     sp = res.get("spectrum")
-    line = (f"lambda1 = {res['lambda1']:.4f} +- {res['lambda1_err']:.4f} 1/s over {res['duration_s']:g} s after "
+    line = (f"lambda1 = {res['lambda1']:.4f} ± {res['lambda1_err']:.4f} 1/s over {res['duration_s']:g} s after "
             f"{res['transient_s']:g} s (running estimate in the figure).")
     if sp:
         line += (" QR spectrum [1/s]: " + ", ".join(f"{x:.3f}" for x in sp["exponents"][:4]) + ", ..., "
@@ -154,10 +163,11 @@ def write_report(out: Path, fidelity: str, records: dict, command: str, total_wa
         + (f" Stages not in this report: {', '.join(absent)}." if absent else ""),
         "",
         "Status: *agrees*: a jump within 0.15 Hz, a region whose ends are within 0.15 Hz, an alpha band whose "
-        f"ends are within {2 * BAND_GAP_DEG:g} deg, a Wolf exponent within 3 standard errors or 0.05 bits/s; "
-        "*close*: found, but weaker (a step between 5 % and 20 %) or farther; *differs*: a value outside "
-        "those margins, or the opposite finding; *missing*: not found; *outside*: not computed at this "
-        "fidelity.",
+        f"ends are within {2 * BAND_GAP_DEG:g} deg, a Wolf exponent inside the range of our estimates over "
+        "Wolf's reasonable settings; *close*: found, but weaker (a step between 5 % and 20 %) or farther, or a "
+        "Wolf exponent that only settings outside the reasonable set reach; *differs*: a value outside "
+        "those margins (for Wolf: outside every setting tried), or the opposite finding; *missing*: not "
+        "found; *outside*: not computed at this fidelity.",
         "",
         "## Figures",
         "",
@@ -193,9 +203,10 @@ def write_report(out: Path, fidelity: str, records: dict, command: str, total_wa
         "strobe points' structure), where the paper reads the scatter; quasi-periodic (torus) motion also "
         f"scatters and counts as non-periodic here ([docs/lyapunov.md]({docs}/lyapunov.md)).",
         "- The paper's seven Wolf exponents range from 0.001 to 0.501 bits/s, although all signals of one "
-        "attractor have the same largest exponent; ours come from Wolf's algorithm with our embedding "
-        "(6 dimensions, delay T/4) and the system exponent from Benettin's method, which the Wolf values "
-        f"should approach ([docs/lyapunov.md]({docs}/lyapunov.md)).",
+        "attractor have the same largest exponent; the Wolf rows set each against our estimates over a grid "
+        "of Wolf's settings (embedding, delay, evolution time, scale limits, sampling, series length), so a "
+        "difference says which settings would be needed to get the paper's value "
+        f"([docs/wolf-study.md]({docs}/wolf-study.md), [docs/lyapunov.md]({docs}/lyapunov.md)).",
         "",
         "## Stages",
         "",

@@ -70,14 +70,18 @@ STAGES = {
                   ("fullcar_mj/timeresponse.py",), ("timeresponse.png", "timeresponse.npz")),
     "lyapunov": Stage("lyapunov", "Lyapunov exponents at alpha = 58 deg", "fullcar_mj.lyapunov",
                       ("fullcar_mj/lyapunov.py", "fullcar_mj/jobs/paper.py") + _LYAP, ("lyapunov.png", "lyapunov.json")),
+    "wolf": Stage("wolf", "Sec. 4: Wolf's exponent per coordinate over a grid of its settings", "fullcar_mj.wolfstudy",
+                  ("fullcar_mj/wolfstudy.py", "fullcar_mj/jobs/wolf_claims.py", "fullcar_mj/jobs/paper.py",
+                   "analysis/wolf_study.py", "analysis/exponents.py"),
+                  ("wolfstudy.png", "wolfstudy.json", "wolfstudy.npz", "wolfstudy.csv")),
     "orbits_f": Stage("orbits_f", "Beyond the paper: the period-1 orbit continued in f at alpha = 58 deg",
                       "fullcar_mj.continuation", _ORBITS, ("branch.png", "branch.npz", "bifurcations.csv")),
     "orbits_alpha": Stage("orbits_alpha", "Beyond the paper: the period-1 orbit continued in alpha at f = 3.2 Hz",
                           "fullcar_mj.continuation", _ORBITS, ("branch.png", "branch.npz", "bifurcations.csv")),
 }
 #: cheap stages first, so that an interrupted long run has the most figures
-RUN_ORDER = ("fig7", "fig6", "lyapunov", "orbits_alpha", "fig4", "fig5", "orbits_f", "fig3")
-REPORT_ORDER = ("fig3", "fig4", "fig5", "fig6", "fig7", "lyapunov", "orbits_f", "orbits_alpha")
+RUN_ORDER = ("fig7", "fig6", "lyapunov", "orbits_alpha", "fig4", "fig5", "orbits_f", "wolf", "fig3")
+REPORT_ORDER = ("fig3", "fig4", "fig5", "fig6", "fig7", "lyapunov", "wolf", "orbits_f", "orbits_alpha")
 #: the continuation stages' settings: the period-1 orbit of Fig. 4's periodic window at alpha = 180
 #: continued both ways round (f = 3.2 Hz), and the one of Fig. 3's low-frequency end from 2.5 Hz
 #: (alpha = 58 deg), period doublings followed; the same at every fidelity but smoke (a
@@ -93,7 +97,8 @@ FIDELITIES = {
         "fig5": ["--param", "alpha", "--start", "34", "--stop", "136", "--num", "52", "--duration", "125"],
         "fig6": ["--points", "10000"],
         "fig7": [],
-        "lyapunov": ["--duration", "300", "--wolf", "--spectrum"],
+        "lyapunov": ["--duration", "300", "--spectrum"],
+        "wolf": ["--fidelity", "quick", "--workers", "2"],
         "orbits_f": _ORBITS_F,
         "orbits_alpha": _ORBITS_ALPHA,
     },
@@ -103,7 +108,8 @@ FIDELITIES = {
         "fig5": ["--param", "alpha", "--start", "34", "--stop", "136", "--num", "103"],  # 200 + 1500 s
         "fig6": ["--points", "10000"],
         "fig7": [],
-        "lyapunov": ["--wolf", "--spectrum"],  # t = 200..1700 s
+        "lyapunov": ["--spectrum"],  # t = 200..1700 s
+        "wolf": ["--fidelity", "paper", "--workers", "2"],  # t = 200..1700 s, as the paper
         "orbits_f": _ORBITS_F,
         "orbits_alpha": _ORBITS_ALPHA,
     },
@@ -115,7 +121,8 @@ FIDELITIES = {
                  "--duration", "10", "--segments", "2"],
         "fig6": ["--points", "200", "--transient", "32"],
         "fig7": ["--start", "10", "--stop", "15"],
-        "lyapunov": ["--transient", "5", "--duration", "40", "--segments", "4", "--wolf", "--spectrum"],
+        "lyapunov": ["--transient", "5", "--duration", "40", "--segments", "4", "--spectrum"],
+        "wolf": ["--fidelity", "smoke", "--transient", "5"],
         "orbits_f": ["--param", "f", "--start", "2.5", "--stop", "2.7", "--settle", "100", "--max-steps", "6"],
         "orbits_alpha": ["--param", "alpha", "--start", "180", "--stop", "200", "--settle", "100", "--max-steps", "6"],
     },
