@@ -28,6 +28,7 @@ _PROPERTY_PATH = f"/__properties/{PROPERTY}"
 #: entity roots: the exact state, the 3-D scene, point clouds, the metadata document
 STATE, WORLD, POINCARE, BIFURCATION, META = "/state", "/world", "/poincare", "/bifurcation", "/meta"
 BRANCHES = "/branches"   # continued periodic orbits: <coord>/points (stable), <coord>/unstable, <coord>/special
+CHAOSMAP = "/chaosmap"   # 2-D maps: label[_<branch>]/points, lambda1[_<branch>]/points (grid points, y outer)
 
 __all__ = ["MARKER", "PROPERTY", "RecordedTrajectory", "iter_batches", "load_trajectory", "load_points",
            "read_chunks", "read_entities", "read_meta"]
@@ -214,8 +215,8 @@ def load_trajectory(path) -> RecordedTrajectory:
 
 
 def load_points(path, root: str = POINCARE) -> dict:
-    """{coord: (M, 2) float32 positions} of the point clouds under root (/poincare, /bifurcation, or
-    /branches: its stable points)."""
+    """{name: (M, 2) float32 positions} of the point clouds under root (/poincare, /bifurcation,
+    /branches: its stable points, /chaosmap: the grid points of each map)."""
     entities = read_entities(path)
     read_meta(path, entities)
     out = {}

@@ -12,7 +12,7 @@ and the label (periodic with period k, quasi-periodic, chaotic, divergent). Tile
 a Dask LocalCluster (one worker process per core, one thread each; --scheduler: an existing
 cluster) and are written to map.zarr when complete; --resume computes only the missing ones.
 map.png: lambda1 (diverging colours centred on 0) and the label/period map, with the lines of the
-paper's Fig. 4 and Fig. 3 where they cross the grid.
+paper's Fig. 4 and Fig. 3 where they cross the grid; --rrd FILE / --spawn: both maps to rerun.
 """
 
 from __future__ import annotations
@@ -26,7 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from .engine import settle
-from .jobs import cli, figures, output, runner, scan
+from .jobs import cli, figures, output, rerun_log, runner, scan
 from .model import COORDINATES, PARAM_UNITS, ParameterError, timestep_for
 
 DEFAULT_OUT = Path("results/chaosmap")
@@ -61,6 +61,7 @@ def build_parser() -> cli.ArgumentParser:
                help=f"accumulated periods of lambda1 per point (default {LYAPUNOV_PERIODS}, as bifurcate)")
     cli.add_model_arguments(p, early_exit=True)
     runner.add_arguments(p, default="local", local=True)
+    rerun_log.add_arguments(p)
     p.add_argument("--resume", action="store_true", help="compute only the tiles missing from an existing "
                    "map.zarr made with the same settings")
     cli.option(p, "--out", cli.Text("a folder"), default=str(DEFAULT_OUT), help=f"output folder (default {DEFAULT_OUT})")
@@ -97,6 +98,7 @@ def main(argv: list[str] | None = None) -> int:
     points = args.tile_points or max(1, round(TILE_SECONDS / per_point))
     shape = scan.tile_shape(nx, ny, points, args.follow, args.follow_axis == "x")
     scheduler = runner.check_scheduler(args.scheduler)
+    rerun_log.check_target(args)
     output.check_folder(args.out)
     settings = json.loads(output.to_json(dict(
         x=dict(name=xname, values=xs), y=dict(name=yname, values=ys), params=params.asdict(), road=road.asdict(),
@@ -163,6 +165,10 @@ def main(argv: list[str] | None = None) -> int:
     cube = {k: ds[k].values.reshape(nb, ny, nx) for k in ("lambda1", "label", "period")}
     output.save_figure(figures.chaosmap((xname, xs), (yname, ys), cube["lambda1"], cube["label"], cube["period"],
                                         meta, branches=branches), out / FIGURE, meta)
+    if rerun_log.wanted(args):
+        with rerun_log.open_recording(args.rrd, args.spawn, meta=meta, blueprint=rerun_log.chaosmap_blueprint(branches)) as rec:
+            rerun_log.log_chaosmap(rec, (xname, xs), (yname, ys), cube["lambda1"], cube["label"], cube["period"],
+                                   branches=branches)
     codes = cube["label"].ravel()
     counts = ", ".join(f"{name}: {int((codes == i).sum())}" for i, name in enumerate(scan.LABEL_CODES)
                        if (codes == i).any())

@@ -327,3 +327,26 @@ def test_every_value_option_declares_its_domain():
         missing = [a.option_strings[0] for a in parser._actions if a.nargs != 0 and a.option_strings
                    and "--help" not in a.option_strings and getattr(a, "domain", None) is None]
         assert not missing, missing
+
+
+def test_map_to_rerun(tmp_path):
+    """--rrd: both maps (label, lambda1) as grid points in the recording, y outer and x inner, each
+    point's text naming the label and lambda1 that the store holds for it."""
+    from analysis.recording import CHAOSMAP, load_points, read_entities
+    out, rrd = tmp_path / "map", tmp_path / "map.rrd"
+    argv = ["--x", "alpha=0,58,180", "--y", "f=3.2,3.3", "--scheduler", "none", "--out", str(out), "--rrd", str(rrd)]
+    assert cli.run(chaosmap.main, argv + RUNS) == 0
+    ds = load(out / "map.zarr")
+    pts = load_points(rrd, CHAOSMAP)
+    assert sorted(pts) == ["label", "lambda1"]
+    grid = np.stack([a.ravel() for a in np.meshgrid([0.0, 58.0, 180.0], [3.2, 3.3])], axis=1).astype(np.float32)
+    for name in pts:
+        np.testing.assert_array_equal(pts[name], grid)
+    texts = [b.column("Points2D:labels").to_pylist() for b in read_entities(rrd)[f"{CHAOSMAP}/label/points"]
+             if "Points2D:labels" in b.schema.names]
+    texts = [t for batch in texts for row in batch if row for t in row]
+    labels = [scan.LABEL_CODES[k] for k in ds["label"].values.ravel()]
+    lam = ds["lambda1"].values.ravel()
+    assert len(texts) == len(labels) == 6
+    for text, label, value in zip(texts, labels, lam):
+        assert text.startswith(label) and text.endswith(f"lambda1 = {value:.4g} 1/s"), (text, label, value)

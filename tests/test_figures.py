@@ -222,3 +222,16 @@ def test_fig7_has_a_zoom_beside_the_whole_run(with_road):
         ticks = [t.get_text() for t in fig.axes[-2].get_yticklabels()]
         assert ticks == ["$r_{fl}$", "$r_{fr}$", "$r_{rl}$", "$r_{rr}$"]
         assert len(fig.axes[-1].lines) == 4  # the zoom: the four roads (the whole run also has the zoom's edges)
+
+
+def test_branch_figure_labels_clusters_once_with_mathtext_and_overrides():
+    """The continuation figure: mathtext names, the --set overrides in the title, and bifurcations
+    closer than 1 % of the range drawn as one label with its count (no overprinted LP/PD marks)."""
+    v = np.linspace(4.0, 6.0, 50)
+    pts = dict(values=v, x=np.zeros((50, 14)), stable=v < 5, branch=np.zeros(50, int), period=np.ones(50, int))
+    rows = [("fold", "f", "4.7972"), ("fold", "f", "4.7990"), ("period-doubling", "f", "4.8000"),
+            ("neimark-sacker", "f", "5.4054")]
+    fig = _render(figures.branches(pts, np.full((50, 7), 0.1), rows, "f", _meta(OVERRIDE)))
+    top = [t.get_text() for t in fig.axes[0].texts]
+    assert top == ["LP×2 PD", "NS"]
+    assert _has_override(fig) and r"$\theta$" in fig.axes[1].get_ylabel() and "$f$" in fig.axes[1].get_xlabel()

@@ -408,6 +408,29 @@ def read_overlay(path) -> dict:
                          "it has neither")
 
 
+def _special_marks(rows, ax, share: float = 0.01) -> list[tuple[float, str]]:
+    """(value, label) of the bifurcation rows for the top edge of ax: the points closer than
+    `share` of the x range to their neighbour form one cluster, drawn once as e.g. 'LP×3 PD' at
+    its first value, so that labels never overprint."""
+    found = sorted((float(r[2]), _SPECIAL_LABELS.get(r[0], r[0])) for r in rows)
+    if not found:
+        return []
+    lo, hi = ax.get_xlim()
+    gap = share * (hi - lo)
+    clusters = [[found[0]]]
+    for v, k in found[1:]:
+        if v - clusters[-1][-1][0] < gap:
+            clusters[-1].append((v, k))
+        else:
+            clusters.append([(v, k)])
+    out = []
+    for cl in clusters:
+        kinds = [k for _, k in cl]
+        label = " ".join(k + (f"×{kinds.count(k)}" if kinds.count(k) > 1 else "") for k in dict.fromkeys(kinds))
+        out.append((cl[0][0], label))
+    return out
+
+
 def branches(pts: dict, amp, rows, param: str, meta: dict, overlay: dict | None = None) -> Figure:
     """Continued branches: max|x| over the orbit (or, over a Fig. 4 overlay, the orbit's strobe
     point) of z_s and theta against the parameter; stable solid, unstable dashed; LP/PD/NS marks."""
@@ -433,18 +456,17 @@ def branches(pts: dict, amp, rows, param: str, meta: dict, overlay: dict | None 
                 hi2 = min(hi + 1, len(sel))  # join the pieces
                 ax.plot(v[lo:hi2], yy[lo:hi2], "-" if st[lo] else "--", lw=1.2,
                         color=f"C{int(pts['period'][sel[0]]).bit_length() - 1}")
-        for kind, _, value, *_rest in rows:
-            ax.axvline(float(value), color="tab:red", lw=0.6, ls=":")
-            ax.text(float(value), 1.0, _SPECIAL_LABELS.get(kind, kind), transform=ax.get_xaxis_transform(),
-                    ha="center", va="bottom", fontsize=8, color="tab:red")
-        ax.set_ylabel(f"{c} at t = kT [{UNITS[c]}]" if strobe_y else f"max|{c}| over the orbit [{UNITS[c]}]")
+        for value, text in _special_marks(rows, ax):
+            ax.axvline(value, color="tab:red", lw=0.6, ls=":")
+            ax.text(value, 1.0, text, transform=ax.get_xaxis_transform(), ha="center", va="bottom",
+                    fontsize=8, color="tab:red")
+        ax.set_ylabel(f"{tex(c)} at $t = kT$ [{UNITS[c]}]" if strobe_y else f"max|{tex(c)}| over the orbit [{UNITS[c]}]")
         if overlay is not None:
             ax.legend(loc="upper right", fontsize=8, markerscale=3)
-    axes[-1].set_xlabel(f"{param} [{PARAM_UNITS[param]}]")
-    r = meta["road"]
-    fixed = ", ".join(f"{k} = {r[k]:g} {PARAM_UNITS[k]}" for k in ("A", "f", "alpha", "beta") if k != param)
-    fig.suptitle(f"Periodic orbits continued in {param} ({fixed})\nstable solid, unstable dashed; colour = orbit "
-                 "period 1, 2, 4, ...; LP fold, PD period doubling, NS Neimark-Sacker", fontsize=10)
+    axes[-1].set_xlabel(axis_label(param))
+    fig.suptitle(f"Periodic orbits continued in {tex(param)} ({_road(meta['road'], skip=(param,))})"
+                 f"{_title_vehicle(meta.get('params'))}\nstable solid, unstable dashed; colour: period 1, 2, 4, ...; "
+                 "LP fold, PD period doubling, NS Neimark-Sacker; LP×5: five within 1 % of the range", fontsize=10)
     return fig
 
 
@@ -469,28 +491,29 @@ def wolf_study(car_bits, car_ok, car_reasonable, coords, paper_bits, lambda1_bit
                 ax.plot([j + 0.38] * 2, [p05, p95], color="k", lw=1, zorder=3)
                 ax.plot([j + 0.38] * 2, [p25, p75], color="k", lw=4, zorder=3)
                 ax.plot([j + 0.38], [p50], "_", color="w", ms=6, mew=1.5, zorder=4)
-        ax.set_xticks(range(len(names)), names)
+        ax.set_xticks(range(len(names)), [tex(n) for n in names])
         ax.set_xlim(-0.6, len(names) - 0.4)
 
     strip(a1, np.asarray(car_bits), np.asarray(car_ok), np.asarray(car_reasonable), coords)
     a1.plot(range(len(coords)), paper_bits, "D", color="tab:red", ms=6, zorder=5, label="paper (Wolf, t = 200-1700 s)")
-    a1.axhline(lambda1_bits, color="k", ls="--", lw=1, label=f"system lambda1 = {lambda1_bits:.3f} bits/s (same window)")
+    a1.axhline(lambda1_bits, color="k", ls="--", lw=1, label=f"system $\\lambda_1$ = {lambda1_bits:.3f} bits/s (same window)")
     a1.set_yscale("symlog", linthresh=1e-3, linscale=0.3)
     finite = np.asarray(car_bits)[np.asarray(car_ok)]
     a1.set_ylim(bottom=min(-0.05, 1.5 * float(finite.min())) if finite.size else -0.05)
     a1.set_ylabel("Wolf estimate [bits/s]")
-    a1.set_title(f"(a) the car, alpha = {meta['road']['alpha']:g} deg, t = {meta['window_s'][0]:g}-"
+    a1.set_title(f"(a) the car, {_value('alpha', meta['road']['alpha'])}, t = {meta['window_s'][0]:g}–"
                  f"{meta['window_s'][1]:g} s: {len(car_bits)} settings", loc="left", fontsize=10)
     a1.legend(handles=[Line2D([], [], ls="", marker=".", color="tab:blue", label="reasonable settings"),
                        Line2D([], [], ls="", marker=".", color="0.65", label="other settings"),
                        *a1.get_legend_handles_labels()[0]], fontsize=8, loc="upper center",
                bbox_to_anchor=(0.5, -0.08), ncol=4, frameon=False)
     strip(a2, np.asarray(lorenz_nats), np.asarray(lorenz_ok), np.asarray(lorenz_reasonable), lorenz_signals)
-    a2.axhline(lorenz_target, color="k", ls="--", lw=1, label=f"lambda1 = {lorenz_target:g}")
+    a2.axhline(lorenz_target, color="k", ls="--", lw=1, label=f"known $\\lambda_1$ = {lorenz_target:g}")
     a2.set_ylabel("Wolf estimate [nats per time unit]")
     a2.set_title(f"(b) Lorenz: {len(lorenz_nats)} settings", loc="left", fontsize=10)
     a2.legend(fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.08), frameon=False)
-    fig.suptitle(f"Wolf's method over a grid of its settings ({meta['fidelity']} fidelity)", fontsize=10)
+    fig.suptitle(f"Wolf's method over a grid of its settings ({meta['fidelity']} fidelity)"
+                 f"{_title_vehicle(meta.get('params'))}", fontsize=10)
     fig.tight_layout()
     return fig
 

@@ -34,13 +34,17 @@ from pathlib import Path
 import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
+from matplotlib import colormaps
+from matplotlib.colors import to_rgb
 
-from analysis.recording import BIFURCATION, BRANCHES, MARKER, META, POINCARE, PROPERTY, STATE, WORLD
+from analysis.recording import BIFURCATION, BRANCHES, CHAOSMAP, MARKER, META, POINCARE, PROPERTY, STATE, WORLD
 
 from ..model import COORDINATES, CORNERS, UNITS, ParameterError, base_model
 from . import output
 from .cli import Text, option
+from .figures import LABEL_COLORS, UNRESOLVED_COLOR
 from .output import replacing, to_json
+from .scan import LABEL_CODES, axis_units
 
 APPLICATION_ID = "fullcar_mj"
 
@@ -292,14 +296,20 @@ def _axis_names(root: str, name: str) -> tuple[str, str]:
     return f"{name} [{unit}]", f"d{name}/dt [{unit}/s]"
 
 
-def _log_cloud(rec, root: str, name: str, xy: np.ndarray, color, extra=()) -> None:
+def _log_cloud(rec, root: str, name: str, xy: np.ndarray, color, extra=(), *, axes=None, point_labels=None) -> None:
     """(x, y) points at root/name/points, under a static transform that maps the cloud's range
     onto the unit square [0, 1]^2 with y upward (rerun's 2-D view draws y downward); the logged
     positions stay the data. root/name/axes draws the axes in those view coordinates: the frame
     of the square, the axis names (x: the coordinate, y: its rate, with units) and the end values.
-    extra: more layers (sub-entity, xy, colour, labels or None) in the same frame."""
+    extra: more layers (sub-entity, xy, colour, labels or None) in the same frame. color: one colour
+    or one per point; axes: (x name, y name) instead of the root's; point_labels: a text per point,
+    shown on hover."""
     xy = np.asarray(xy, float).reshape(-1, 2)
-    xy = xy[np.all(np.isfinite(xy), axis=1)]
+    finite = np.all(np.isfinite(xy), axis=1)
+    xy = xy[finite]
+    per_point = np.ndim(color) == 2
+    colors = np.asarray(color, np.uint8)[finite] if per_point else [color]
+    texts = None if point_labels is None else [t for t, ok in zip(point_labels, finite) if ok]
     layers = [(sub, np.asarray(e, float).reshape(-1, 2), col, lab) for sub, e, col, lab in extra]
     every = np.vstack([xy] + [e for _, e, _, _ in layers]) if layers else xy
     every = every[np.all(np.isfinite(every), axis=1)]
@@ -310,14 +320,14 @@ def _log_cloud(rec, root: str, name: str, xy: np.ndarray, color, extra=()) -> No
     # the transform sits on the points entity itself: a view's origin ignores its own transform
     rec.log(f"{root}/{name}/points", rr.Transform3D(translation=(-lo[0] / span[0], hi[1] / span[1], 0.0),
                                                     scale=(1.0 / span[0], -1.0 / span[1], 1.0)), static=True)
-    rec.log(f"{root}/{name}/points", rr.Points2D(xy, radii=rr.Radius.ui_points(2.0), colors=[color]),
-            static=True)
+    rec.log(f"{root}/{name}/points", rr.Points2D(xy, radii=rr.Radius.ui_points(4.0 if per_point else 2.0),
+                                                 colors=colors, labels=texts, show_labels=False), static=True)
     for sub, e, col, lab in layers:
         rec.log(f"{root}/{name}/{sub}", rr.Transform3D(translation=(-lo[0] / span[0], hi[1] / span[1], 0.0),
                                                        scale=(1.0 / span[0], -1.0 / span[1], 1.0)), static=True)
         rec.log(f"{root}/{name}/{sub}", rr.Points2D(e, radii=rr.Radius.ui_points(3.0 if lab else 2.0), colors=[col],
                                                     labels=lab, show_labels=bool(lab)), static=True)
-    xname, yname = _axis_names(root, name)
+    xname, yname = axes or _axis_names(root, name)
     grey = (110, 110, 110)
     rec.log(f"{root}/{name}/axes", rr.LineStrips2D([[(0, 0), (0, 1), (1, 1)]], radii=rr.Radius.ui_points(0.75),
                                                    colors=[grey]), static=True)
@@ -373,6 +383,41 @@ def log_branches(rec: rr.RecordingStream, values, amplitude, stable, specials, p
     rec.log(root, rr.TextDocument(f"continued parameter: {param}; points: (value, max|x| over the orbit); "
                                   "dark stable, orange unstable, red bifurcations"), static=True)
     rec.send_blueprint(branches_blueprint(param))
+
+
+def log_chaosmap(rec: rr.RecordingStream, x, y, lambda1, label, period, *, branches=("none",),
+                 root: str = CHAOSMAP) -> None:
+    """A 2-D chaos map (fullcar_mj.chaosmap): x, y = (name, values); lambda1, label (codes of
+    jobs.scan.LABEL_CODES), period: (branches, ny, nx). Per branch, the grid points (x_i, y_j) at
+    ``/chaosmap/label[_<branch>]/points`` coloured by label (as map.png) and at
+    ``/chaosmap/lambda1[_<branch>]/points`` coloured by lambda1 (blue < 0 < red), each point with
+    its label, period and lambda1 as text; row-major (y outer, x inner). Also sends the blueprint."""
+    (xname, xs), (yname, ys) = x, y
+    gx, gy = np.meshgrid(np.asarray(xs, float), np.asarray(ys, float))
+    xy = np.stack([gx.ravel(), gy.ravel()], axis=1)
+    axes = (f"{xname} [{axis_units(xname)}]", f"{yname} [{axis_units(yname)}]")
+    palette = {name: tuple(int(255 * c) for c in to_rgb(LABEL_COLORS.get(name, "#bbbbbb"))) for name in LABEL_CODES}
+    unresolved = tuple(int(255 * c) for c in to_rgb(UNRESOLVED_COLOR))
+    for b, branch in enumerate(branches):
+        suffix = "" if branch == "none" else f"_{branch}"
+        lam = np.asarray(lambda1[b], float).ravel()
+        lab = np.asarray(label[b]).ravel().astype(int)
+        per = np.asarray(period[b]).ravel().astype(int)
+        names = [LABEL_CODES[k] for k in lab]
+        texts = [f"{n}" + (f" (period {k})" if n == "periodic" and k > 0 else "") + f", lambda1 = {v:.4g} 1/s"
+                 for n, k, v in zip(names, per, lam)]
+        by_label = np.array([unresolved if n == "periodic" and k <= 0 else palette[n] for n, k in zip(names, per)],
+                            np.uint8)
+        scale = np.nanmax(np.abs(lam)) if np.isfinite(lam).any() else 1.0
+        rgba = colormaps["RdBu_r"](0.5 + 0.5 * np.nan_to_num(lam) / (scale or 1.0))
+        by_lambda = np.where(np.isfinite(lam)[:, None], (255 * rgba[:, :3]).round(), 190).astype(np.uint8)
+        _log_cloud(rec, root, f"label{suffix}", xy, by_label, axes=axes, point_labels=texts)
+        _log_cloud(rec, root, f"lambda1{suffix}", xy, by_lambda, axes=axes, point_labels=texts)
+    rec.log(root, rr.TextDocument(f"chaos map over {xname} (x) and {yname} (y): label (blue periodic, green period "
+                                  "not resolved, orange quasi-periodic, red chaotic, black divergent) and lambda1 "
+                                  f"(blue < 0 < red, |lambda1| up to {scale:.3g} 1/s); hover a point for its values"),
+            static=True)
+    rec.send_blueprint(chaosmap_blueprint(branches))
 
 
 # ----------------------------------------------------------------------------- blueprints
@@ -436,6 +481,17 @@ def bifurcation_blueprint(param: str = "alpha") -> rrb.Blueprint:
 
 def branches_blueprint(param: str = "alpha") -> rrb.Blueprint:
     return rrb.Blueprint(_poincare_grid(BRANCHES, f"periodic orbits in {param}"), collapse_panels=True)
+
+
+def chaosmap_blueprint(branches=("none",)) -> rrb.Blueprint:
+    """label and lambda1 maps side by side, one row per branch."""
+    rows = []
+    for branch in branches:
+        suffix = "" if branch == "none" else f"_{branch}"
+        rows.append(rrb.Horizontal(*(rrb.Spatial2DView(origin=f"{CHAOSMAP}/{what}{suffix}", name=f"{what}{suffix}",
+                                                       visual_bounds=_CLOUD_BOUNDS, background=(255, 255, 255))
+                                     for what in ("label", "lambda1"))))
+    return rrb.Blueprint(rrb.Vertical(*rows, name="chaos map"), collapse_panels=True)
 
 
 def poincare_blueprint() -> rrb.Blueprint:
