@@ -456,10 +456,15 @@ def branches(pts: dict, amp, rows, param: str, meta: dict, overlay: dict | None 
                 hi2 = min(hi + 1, len(sel))  # join the pieces
                 ax.plot(v[lo:hi2], yy[lo:hi2], "-" if st[lo] else "--", lw=1.2,
                         color=f"C{int(pts['period'][sel[0]]).bit_length() - 1}")
+        lo, hi = ax.get_xlim()
+        level, last = 0, -np.inf
         for value, text in _special_marks(rows, ax):
+            # labels closer than 4 % of the range alternate between two heights
+            level = 1 - level if value - last < 0.04 * (hi - lo) else 0
+            last = value
             ax.axvline(value, color="tab:red", lw=0.6, ls=":")
-            ax.text(value, 1.0, text, transform=ax.get_xaxis_transform(), ha="center", va="bottom",
-                    fontsize=8, color="tab:red")
+            ax.text(value, 1.0 + 0.055 * level, text, transform=ax.get_xaxis_transform(), ha="center",
+                    va="bottom", fontsize=8, color="tab:red")
         ax.set_ylabel(f"{tex(c)} at $t = kT$ [{UNITS[c]}]" if strobe_y else f"max|{tex(c)}| over the orbit [{UNITS[c]}]")
         if overlay is not None:
             ax.legend(loc="upper right", fontsize=8, markerscale=3)

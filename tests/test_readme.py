@@ -1,0 +1,37 @@
+"""The README: its first two commands, and its "Using it from Python" example run as written."""
+
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+README = (ROOT / "README.md").read_text()
+
+
+def test_readme_starts_with_the_two_commands():
+    first = re.search(r"```\n(.*?)```", README, re.S).group(1).split()
+    assert first == ["make", "demo", "make", "test"]
+
+
+def test_the_python_example_runs(tmp_path):
+    """The code block under "Using it from Python", executed in an empty folder: it must finish and
+    make the figure it says it makes."""
+    section = README.split("## Using it from Python", 1)[1]
+    code = re.search(r"```python\n(.*?)```", section, re.S).group(1)
+    (tmp_path / "example.py").write_text(code)
+    r = subprocess.run([sys.executable, "example.py"], cwd=tmp_path, capture_output=True, text=True, timeout=600,
+                       env={"FULLCAR_NO_PROGRESS": "1", "PATH": "/usr/bin:/bin", "HOME": str(tmp_path),
+                            "MPLBACKEND": "Agg", "PYTHONPATH": str(ROOT)})
+    assert r.returncode == 0, r.stderr
+    assert (tmp_path / "poincare.png").stat().st_size > 10_000
+    assert "lambda1 =" in r.stdout
+
+
+def test_every_link_and_image_of_the_readme_exists():
+    """Relative links and images of the README and docs/ point at files of the repository."""
+    for page in [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]:
+        for target in re.findall(r"\]\(([^)#\s]+)(?:#[^)]*)?\)", page.read_text()):
+            if "://" in target:
+                continue
+            assert (page.parent / target).exists(), f"{page.relative_to(ROOT)} links to missing {target}"
