@@ -185,3 +185,14 @@ def test_amplitude_of_stable_branch_points_equals_the_sweeps():
     assert res.period[0, 0].tolist() == [1] * 7 and res.period[1, 0].tolist() == [1] * 7
     assert np.max(np.abs(res.amp[0, 0] - amp[0]) / amp[0]) < 2 * EARLY_EXIT_RTOL
     assert np.max(np.abs(res.amp[1, 0] - amp[1]) / amp[1]) < 1e-4
+
+
+def test_an_overlay_of_the_wrong_kind_is_one_line_before_computing(tmp_path):
+    """An npz that is neither a sweep.npz nor a bifurcation.npz (here a branch-like file with x)."""
+    wrong = tmp_path / "wrong.npz"
+    np.savez(wrong, x=np.zeros(14))
+    r = subprocess.run([sys.executable, "-m", "fullcar_mj.continuation", "--stop", "190", "--overlay", str(wrong),
+                        "--out", str(tmp_path / "c")], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 2 and "--overlay" in r.stderr.strip().splitlines()[-1], r.stderr
+    assert "it has neither" in r.stderr and "Traceback" not in r.stderr
+    assert not (tmp_path / "c" / "branch.npz").exists()
