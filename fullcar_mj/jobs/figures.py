@@ -408,10 +408,11 @@ def read_overlay(path) -> dict:
                          "it has neither")
 
 
-def _special_marks(rows, ax, share: float = 0.01) -> list[tuple[float, str]]:
-    """(value, label) of the bifurcation rows for the top edge of ax: the points closer than
+def _special_marks(rows, ax, share: float = 0.01, stagger: float = 0.04) -> list[tuple[float, str, int]]:
+    """(value, label, level) of the bifurcation rows for the top edge of ax: the points closer than
     `share` of the x range to their neighbour form one cluster, drawn once as e.g. 'LP×3 PD' at
-    its first value, so that labels never overprint."""
+    its first value; clusters closer than `stagger` of the range alternate between levels 0 and 1,
+    so that labels never overprint."""
     found = sorted((float(r[2]), _SPECIAL_LABELS.get(r[0], r[0])) for r in rows)
     if not found:
         return []
@@ -423,11 +424,13 @@ def _special_marks(rows, ax, share: float = 0.01) -> list[tuple[float, str]]:
             clusters[-1].append((v, k))
         else:
             clusters.append([(v, k)])
-    out = []
+    out, level, last = [], 0, -np.inf
     for cl in clusters:
         kinds = [k for _, k in cl]
         label = " ".join(k + (f"×{kinds.count(k)}" if kinds.count(k) > 1 else "") for k in dict.fromkeys(kinds))
-        out.append((cl[0][0], label))
+        level = 1 - level if cl[0][0] - last < stagger * (hi - lo) else 0
+        last = cl[0][0]
+        out.append((cl[0][0], label, level))
     return out
 
 
@@ -456,12 +459,7 @@ def branches(pts: dict, amp, rows, param: str, meta: dict, overlay: dict | None 
                 hi2 = min(hi + 1, len(sel))  # join the pieces
                 ax.plot(v[lo:hi2], yy[lo:hi2], "-" if st[lo] else "--", lw=1.2,
                         color=f"C{int(pts['period'][sel[0]]).bit_length() - 1}")
-        lo, hi = ax.get_xlim()
-        level, last = 0, -np.inf
-        for value, text in _special_marks(rows, ax):
-            # labels closer than 4 % of the range alternate between two heights
-            level = 1 - level if value - last < 0.04 * (hi - lo) else 0
-            last = value
+        for value, text, level in _special_marks(rows, ax):
             ax.axvline(value, color="tab:red", lw=0.6, ls=":")
             ax.text(value, 1.0 + 0.055 * level, text, transform=ax.get_xaxis_transform(), ha="center",
                     va="bottom", fontsize=8, color="tab:red")

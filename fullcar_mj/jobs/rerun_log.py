@@ -398,6 +398,9 @@ def log_chaosmap(rec: rr.RecordingStream, x, y, lambda1, label, period, *, branc
     axes = (f"{xname} [{axis_units(xname)}]", f"{yname} [{axis_units(yname)}]")
     palette = {name: tuple(int(255 * c) for c in to_rgb(LABEL_COLORS.get(name, "#bbbbbb"))) for name in LABEL_CODES}
     unresolved = tuple(int(255 * c) for c in to_rgb(UNRESOLVED_COLOR))
+    # one colour scale for every branch, the one the text names
+    every = np.asarray(lambda1, float)
+    scale = float(np.nanmax(np.abs(every))) if np.isfinite(every).any() else 1.0
     for b, branch in enumerate(branches):
         suffix = "" if branch == "none" else f"_{branch}"
         lam = np.asarray(lambda1[b], float).ravel()
@@ -408,7 +411,6 @@ def log_chaosmap(rec: rr.RecordingStream, x, y, lambda1, label, period, *, branc
                  for n, k, v in zip(names, per, lam)]
         by_label = np.array([unresolved if n == "periodic" and k <= 0 else palette[n] for n, k in zip(names, per)],
                             np.uint8)
-        scale = np.nanmax(np.abs(lam)) if np.isfinite(lam).any() else 1.0
         rgba = colormaps["RdBu_r"](0.5 + 0.5 * np.nan_to_num(lam) / (scale or 1.0))
         by_lambda = np.where(np.isfinite(lam)[:, None], (255 * rgba[:, :3]).round(), 190).astype(np.uint8)
         _log_cloud(rec, root, f"label{suffix}", xy, by_label, axes=axes, point_labels=texts)
