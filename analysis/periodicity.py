@@ -72,7 +72,8 @@ def settled_period(history, *, max_period: int = 16, rtol: float = 1e-10, floor:
             k_found[maybe], change[maybe] = settled_period(h[maybe], max_period=max_period, rtol=rtol, floor=floor,
                                                            repeats=repeats, count=count[maybe])
         return k_found, change
-    for k in range(1, max_period + 1):
+    # only the k whose latest recurrence passed the necessary condition for some sequence can pass
+    for k in np.flatnonzero(np.any(np.all(last, axis=2), axis=0)) + 1:
         w = (repeats + 1) * k
         if w > L:
             break
@@ -83,4 +84,6 @@ def settled_period(history, *, max_period: int = 16, rtol: float = 1e-10, floor:
             new = (k_found == 0) & (count >= w) & np.all(rec <= 1.0, axis=(1, 2))
         k_found[new] = k
         change[new] = rec[new, -k:].max(axis=1)
+        if np.all(k_found > 0):
+            break
     return k_found, change

@@ -138,8 +138,9 @@ def main(argv: list[str] | None = None) -> int:
             print(f"note (period-{b.period} branch): {note}")
     for row in orbits.table(found, args.param):
         print(f"  {row[0]:16s} at {args.param} = {row[2]}  |mu| = {row[5]}" + (f", torus {row[6]} Hz" if row[6] else ""))
+    branches = "1 branch" if len(found) == 1 else f"{len(found)} branches"
     print(f"wrote {out / 'branch.npz'}, {out / 'bifurcations.csv'} and {out / 'branch.png'} ({len(pts['values'])} "
-          f"points on {len(found)} branches, {time.perf_counter() - t0:.1f} s)")
+          f"points on {branches}, {time.perf_counter() - t0:.1f} s)")
     return 0
 
 

@@ -163,7 +163,7 @@ def main(argv: list[str] | None = None) -> int:
 
     bar = cli.progress((n + settings.settle) * 2 * settings.nstep, "sweep up+down", "step")
     if resume is not None:
-        bar.update((resume.result.done + settings.settle * resume.settled) * 2 * settings.nstep)
+        bar.update(int(resume.progress.sum()) * settings.nstep)
     try:
         result = run_sweep(settings, threads=threads, resume=resume, checkpoint=checkpoint,
                            checkpoint_every=every, stop_after=stop_after, progress=bar.update).result

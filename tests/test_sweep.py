@@ -102,7 +102,8 @@ def test_ctrl_c_keeps_finished_dwells_and_resume_continues_exactly(tmp_path, mon
     grid = ["--fmin", "5.1", "--fmax", "5.3", "--df", "0.05", "--dwell", "1.5", "--checkpoint-every", "10"]
     out = tmp_path / "run"
     with monkeypatch.context() as mp:
-        mp.setattr(cli, "progress", Interrupt(2 * 3 + 1))  # settle + 2 dwells, then half a dwell
+        # the settling dwell and 2 dwells of 1500 steps each way, then into the third
+        mp.setattr(cli, "progress", Interrupt(3 * 2 * 1500 + 1))
         assert run_cli(grid + ["--out", str(out)]) == 130
     ck = load(out / stepped_sine.CHECKPOINT_FILE)
     assert int(ck["done"]) == 2
@@ -113,6 +114,25 @@ def test_ctrl_c_keeps_finished_dwells_and_resume_continues_exactly(tmp_path, mon
     a, b = _arrays(out / "sweep.npz"), _arrays(tmp_path / "ref" / "sweep.npz")
     for k in a:
         np.testing.assert_array_equal(a[k], b[k], err_msg=k)
+
+
+def test_the_directions_run_independently_and_resume_bit_for_bit_from_uneven_progress():
+    # 4.800-4.805 Hz, 50 s dwells, near the up sweep's jump at 4.82 Hz: both sweeps' dwells at
+    # 4.801 (up) and 4.804 Hz (down) settle early, the down sweep's much sooner, so it starts its
+    # next dwell ~12000 steps ahead of the up sweep; a Ctrl-C then finds it a dwell ahead
+    s = stepped_sine.SweepSettings(fmin=4.8, fmax=4.805, df=0.001, dwell=50.0, dt=1e-3)
+    ref = stepped_sine.run_sweep(s).result
+    assert ref.stopped[0, 1] > ref.stopped[1, 1] + 10_000 and ref.stopped[0, 2] == ref.stopped[1, 2] == s.nstep
+    saved = []
+    with pytest.raises(KeyboardInterrupt):
+        # steps reported (a skipped remainder counts): the settling dwell and one dwell of both
+        # sweeps are 200000; the down sweep's third dwell starts at about 290000
+        stepped_sine.run_sweep(s, progress=Interrupt(300_000).update, checkpoint=saved.append)
+    ck = saved[-1]
+    assert ck.progress.tolist() == [1 + 1, 1 + 2] and ck.result.done == 1  # the settling dwell + 1 and + 2
+    resumed = stepped_sine.run_sweep(s, resume=ck, threads=1).result
+    for k, v in ref.arrays().items():
+        np.testing.assert_array_equal(getattr(resumed, k), v, err_msg=k)
 
 
 # ------------------------------------------------------------------------------------------------

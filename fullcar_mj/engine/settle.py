@@ -59,6 +59,9 @@ CHORD_ITERATIONS = 4
 COOLDOWN = 8
 #: a run whose candidates failed this often is not looked at again
 MAX_FAILURES = 4
+#: a candidate that was not promising is looked at again after COOLDOWN periods, doubled with every
+#: such miss up to this many times
+MAX_MISS_DOUBLINGS = 4
 #: the simulations one check costs, in units of k forcing periods of one simulation
 CHECK_COST = 15 + CHORD_ITERATIONS
 #: a candidate is checked only when the decay of its recurrences predicts a deviation at most this
@@ -82,32 +85,44 @@ class Settled:
 
 class SettleWatch:
     """Watches the strobe points of n runs (Params and Road per run, one kinematics and number of
-    steps per period for all) and reports the runs whose rest is known (see the module docstring)."""
+    steps per period for all) and reports the runs whose rest is known (see the module docstring).
+
+    backoff: a candidate that is not promising is looked at again after COOLDOWN periods, doubled
+    with every such miss (for a watch of one run, whose look costs as much as stepping a few
+    periods); without, a repeat later (a look at many runs at once costs little per run)."""
 
     def __init__(self, params, roads, *, kinematics="paper", steps_per_period=None, threads=0, model_path=None,
-                 max_period: int = MAX_PERIOD, rtol: float = RTOL):
+                 max_period: int = MAX_PERIOD, rtol: float = RTOL, backoff: bool = False):
         self.params, self.roads = list(params), list(roads)
         self.kw = dict(kinematics=kinematics, steps_per_period=steps_per_period, threads=threads,
                        model_path=model_path)
         n = len(self.params)
-        self.max_period, self.rtol = max_period, rtol
+        self.max_period, self.rtol, self.backoff = max_period, rtol, backoff
         self.length = 3 * max_period
         self.history = np.full((n, self.length, 14), np.nan)
         self.count = np.zeros(n, np.int64)
         self.next_check = np.zeros(n, np.int64)
         self.failures = np.zeros(n, np.int64)
+        self.misses = np.zeros(n, np.int64)  # candidates not promising enough to be checked
+        self.candidate = np.zeros(n, np.int64)  # the period its strobe points nearly repeat with at the last look, 0 none
         self.checks = 0  # candidates whose orbit was solved for, for the record
 
     def push(self, ids, X, t, kept_from, periods_left) -> list[Settled]:
-        """Add the strobe states X (len(ids), 14) of runs ids, reached at times t; kept_from: in how
-        many periods (>= 1) the next strobe point that is kept comes; periods_left: how many periods
-        each run has still to go. Returns the runs that may stop now."""
+        """Add the strobe states X (len(ids), 14) of runs ids, reached at times t, or p consecutive
+        ones per run, X (len(ids), p, 14), oldest first, the last reached at t; kept_from: in how
+        many periods (>= 1) after the last the next strobe point that is kept comes; periods_left:
+        how many periods each run has still to go. Returns the runs that may stop now (after the
+        last point: pushing p at a time looks at a run once per p periods)."""
         ids = np.asarray(ids, dtype=np.int64)
         X = np.asarray(X, float)
+        X = X[:, None] if X.ndim == 2 else X
+        pushed, X = X.shape[1], X[:, -self.length:]
+        p = X.shape[1]
         t, kept_from, left = (np.broadcast_to(np.asarray(v), ids.shape) for v in (t, kept_from, periods_left))
-        self.history[ids, :-1] = self.history[ids, 1:]
-        self.history[ids, -1] = X
-        self.count[ids] += 1
+        self.history[ids, :self.length - p] = self.history[ids, p:]
+        self.history[ids, self.length - p:] = X
+        self.count[ids] += pushed
+        X = X[:, -1]
         out = []
         look = np.flatnonzero((self.count[ids] >= 3) & (self.count[ids] >= self.next_check[ids])
                               & (self.failures[ids] < MAX_FAILURES))
@@ -115,12 +130,20 @@ class SettleWatch:
             return out
         k, _ = settled_period(self.history[ids[look]], max_period=self.max_period, rtol=CANDIDATE_RTOL,
                               floor=FLOOR, count=self.count[ids[look]])
+        self.candidate[ids[look]] = k
         worth = (k > 0) & (CHECK_COST * k < left[look])  # the check must cost less than what it saves
         if worth.any():
             hopeful = np.array([self._promising(int(i), int(kc), int(kf)) for i, kc, kf in
                                 zip(ids[look[worth]], k[worth], kept_from[look[worth]])])
             later = ids[look[worth][~hopeful]]
-            self.next_check[later] = self.count[later] + k[worth][~hopeful]  # look again a repeat later
+            # look again a repeat later; with backoff after a wait that doubles with every miss (the
+            # predicted deviation at the kept points is that at a fixed later time: it hardly
+            # changes while the run decays as predicted)
+            wait = k[worth][~hopeful]
+            if self.backoff:
+                wait = np.maximum(wait, COOLDOWN * 2 ** np.minimum(self.misses[later], MAX_MISS_DOUBLINGS))
+            self.next_check[later] = self.count[later] + wait
+            self.misses[later] += 1
             worth[worth] = hopeful
         cand, k = look[worth], k[worth]
         if cand.size == 0:
@@ -142,6 +165,12 @@ class SettleWatch:
                 self.next_check[j] = self.count[j] + max(COOLDOWN, 2 * int(kc)) * 2 ** self.failures[j]
                 self.failures[j] += 1
         return out
+
+    def periods_to_next_look(self, i: int) -> int | None:
+        """In how many strobe points run i is looked at again (0: at the next one); None: never."""
+        if self.failures[i] >= MAX_FAILURES:
+            return None
+        return int(max(0, self.next_check[i] - self.count[i]))
 
     def _promising(self, i: int, k: int, kept_from: int) -> bool:
         """Whether the decay of run i's recurrences |x_j - x_(j-k)| predicts a deviation from the orbit

@@ -44,8 +44,12 @@ MAX_PERIOD = 8
 REGION_MIN_STEPS = 2
 #: a dwell's second half is recorded in blocks of at most this many steps (bounded memory)
 RECORD_BLOCK = 50_000
-#: with early exit, a dwell is stepped in blocks of this many periods of its slower direction
+#: with early exit, a dwell is stepped in blocks of whole periods and the settle watch looks at it
+#: at the end of each: SETTLE_BLOCK_PERIODS periods while its strobe points nearly repeat (a short
+#: block stops a settled dwell sooner), else at least SETTLE_BLOCK_STEPS steps (a long one costs
+#: less Python per step where nothing is about to settle: chaos, tori, the first transient)
 SETTLE_BLOCK_PERIODS = 4
+SETTLE_BLOCK_STEPS = 2000
 #: a dwell stops early when its deviation from the orbit, propagated to the strobe instants of its
 #: second half, is below this fraction of each coordinate's scale (a dwell's own transient after a
 #: frequency step decays too slowly to reach engine.settle.RTOL within a dwell; the amplitudes then
@@ -53,7 +57,7 @@ SETTLE_BLOCK_PERIODS = 4
 EARLY_EXIT_RTOL = 1e-6
 #: MuJoCo counts the steps of one batch call in a C int
 MAX_DWELL_STEPS = 2**31 - 1
-CHECKPOINT_FORMAT = 1
+CHECKPOINT_FORMAT = 2
 #: the file name of a sweep's checkpoint in its output folder
 CHECKPOINT_FILE = "checkpoint.npz"
 
@@ -271,23 +275,24 @@ class DwellFeatures:
 
 @dataclasses.dataclass
 class Checkpoint:
-    """A sweep that can continue bit for bit: its result so far, the batch's state rows (2, nstate)
-    and the road phases (2,) at the last finished dwell boundary, and what the settling dwells did
-    (settled: whether they were run, so a resumed run never runs them again nor skips them)."""
+    """A sweep that can continue bit for bit. The two directions run independently, so each has
+    its own boundary: progress (2,) dwells finished (the settling dwells included), and its batch
+    state row (2, nstate) and road phase psi (2,) at the end of that dwell. result holds every
+    finished dwell; result.done counts those both directions have finished."""
 
     result: SweepResult
     state: np.ndarray
     psi: np.ndarray
-    settled: bool
+    progress: np.ndarray
 
     def arrays(self) -> dict:
-        return dict(state=self.state, psi=self.psi, done=np.array(self.result.done),
-                    settled=np.array(self.settled), **self.result.arrays())
+        return dict(state=self.state, psi=self.psi, progress=self.progress, done=np.array(self.result.done),
+                    **self.result.arrays())
 
     def fields(self) -> dict:
         """The metadata a checkpoint file carries next to the arrays."""
         return {"checkpoint_format": CHECKPOINT_FORMAT, "fingerprint": self.result.settings.fingerprint(),
-                "done": self.result.done}
+                "done": self.result.done, "progress": [int(p) for p in self.progress]}
 
     @classmethod
     def restore(cls, arrays: dict, meta: dict, settings: SweepSettings) -> "Checkpoint":
@@ -301,20 +306,27 @@ class Checkpoint:
             key, old, new = diff
             raise ParameterError("checkpoint", "settings", "the settings the checkpoint was made with",
                                  f"{key} was {old!r} there and is {new!r} now")
-        n = settings.frequencies.size
-        missing = [k for k in ("state", "psi", "done", "settled") + SweepResult.ARRAYS if k not in arrays]
+        n, total = settings.frequencies.size, settings.settle + settings.frequencies.size
+        missing = [k for k in ("state", "psi", "done", "progress") + SweepResult.ARRAYS if k not in arrays]
         if missing:
             raise ParameterError("checkpoint", "arrays", "a complete sweep checkpoint", "missing " + ", ".join(missing))
         done = int(arrays["done"])
         if not 0 <= done <= n:
             raise ParameterError("checkpoint", done, f"done in [0, {n}] dwells")
+        progress = np.asarray(arrays["progress"])
+        if progress.shape != (2,) or not np.all((progress >= 0) & (progress <= total)) \
+                or done != max(0, int(progress.min()) - settings.settle):
+            raise ParameterError("checkpoint", progress.tolist(), f"dwells finished per direction in [0, {total}], "
+                                 f"the fewer of them less the {settings.settle} settling ones = done = {done}")
         state, psi = np.asarray(arrays["state"], float), np.asarray(arrays["psi"], float)
         if not (np.all(np.isfinite(state)) and np.all(np.isfinite(psi)) and psi.shape == (2,)):
             raise ParameterError("checkpoint", "state", "a finite state and two road phases")
         res = SweepResult(settings=settings, done=done, **{k: np.asarray(arrays[k]) for k in SweepResult.ARRAYS})
-        if res.amp.shape != (2, n, 7) or not np.all(np.isfinite(res.amp[:, :done])):
-            raise ParameterError("checkpoint", "amp", f"finite amplitudes of shape (2, {n}, 7) for the {done} dwells done")
-        return cls(result=res, state=state, psi=psi, settled=bool(arrays["settled"]))
+        rows = np.maximum(0, progress.astype(np.int64) - settings.settle)
+        if res.amp.shape != (2, n, 7) or not all(np.all(np.isfinite(res.amp[d, :rows[d]])) for d in range(2)):
+            raise ParameterError("checkpoint", "amp", f"finite amplitudes of shape (2, {n}, 7) for the "
+                                 f"{rows[0]} and {rows[1]} dwells done")
+        return cls(result=res, state=state, psi=psi, progress=progress.astype(np.int64))
 
 
 def _first_difference(a, b, prefix=""):
@@ -331,16 +343,37 @@ class StopSweep(Exception):
     """Raised by run_sweep after stop_after dwells (a debugging aid, e.g. to test --resume)."""
 
 
+class _Dwell:
+    """One direction's dwell in progress: where it is (steps done, the end of its current block),
+    what it has recorded (features, strobe states not yet shown to the settle watch, steps told to
+    `progress`) and, with
+    early exit, its watch and where it stopped (settled: (step, engine.settle.Settled))."""
+
+    def __init__(self, d: int, row: int | None, f: float, dt: float, nper: int, psi0: float, block: int,
+                 watch: SettleWatch | None, before: np.ndarray):
+        self.d, self.row, self.f, self.dt, self.nper, self.psi0 = d, row, f, dt, nper, psi0
+        self.block, self.block_end = block, block
+        self.watch, self.before = watch, before
+        self.steps, self.reported, self.feats, self.pending, self.settled = 0, 0, DwellFeatures(), [], None
+
+
 def run_sweep(settings: SweepSettings, *, threads: int = 2, resume: Checkpoint | None = None,
               checkpoint: Callable[[Checkpoint], None] | None = None,
               checkpoint_every: int = 10, stop_after: int | None = None,
               progress: Callable[[int], None] | None = None) -> Checkpoint:
     """Run (or continue) the up and down sweeps as two simulations of one mujoco.batch.
 
-    resume: a Checkpoint to continue from. checkpoint(ck) is called after every
-    `checkpoint_every` dwells and before returning or raising (also on KeyboardInterrupt) with the
-    state at the last finished dwell boundary. stop_after: raise StopSweep once that many dwells
-    are done in total. progress(k) gets the number of simulation steps just done. Returns the
+    The directions are independent: each starts its next dwell as soon as it has finished one (a
+    dwell that stops early does not wait for the other direction), and whatever is in a dwell is
+    stepped in the same batch call. A direction's results depend on its own dwells only: its
+    block boundaries and the points its settle watch sees are counted from its own dwell starts,
+    so a resumed or a one-thread run is bit-identical.
+
+    resume: a Checkpoint to continue from. checkpoint(ck) is called each time `checkpoint_every`
+    more dwells are finished in both directions, and before returning or raising (also on
+    KeyboardInterrupt), with every direction's last finished dwell boundary. stop_after: each
+    direction stops after that many recorded dwells, then StopSweep is raised. progress(k) gets
+    the number of simulation steps just done (a skipped remainder counts as done). Returns the
     final Checkpoint (its .result is the sweep).
     """
     s = settings
@@ -355,134 +388,153 @@ def run_sweep(settings: SweepSettings, *, threads: int = 2, resume: Checkpoint |
     slot_f, slot_psi0 = numeric_address(m, "f"), numeric_address(m, "psi0")
     b.reset()
     if resume is None:
-        ck = Checkpoint(SweepResult.empty(s), b.state.copy(), np.full(2, s.road.psi0), settled=False)
         b.bind("qpos")[:] = qpos_from_public(np.zeros(7))
         b.bind("qvel")[:] = 0.0
         b.bind("time")[:] = 0.0
+        ck = Checkpoint(SweepResult.empty(s), b.state.copy(), np.full(2, s.road.psi0), np.zeros(2, np.int64))
     else:
         ck = resume
         if ck.state.shape != b.state.shape:
             raise ParameterError("checkpoint", "state", f"a state of shape {b.state.shape}",
                                  f"the checkpoint holds {ck.state.shape}")
         b.state[:] = ck.state
-    res, psi = ck.result, ck.psi.copy()  # psi: the road phases now
-    n, N = res.n, s.nstep
-    first = N - s.half
+    res = ck.result
+    n, N, first = res.n, s.nstep, s.nstep - s.half
+    total = s.settle + n  # dwells per direction, the settling ones first
+    limit = total if stop_after is None else min(total, s.settle + stop_after)
     time_, qpos_, qvel_ = b.bind("time"), b.bind("qpos"), b.bind("qvel")
-    # The last finished dwell boundary as one tuple (state, road phases, dwells done, settled),
-    # replaced in a single assignment, so that an interrupt at any instant checkpoints a
-    # consistent boundary; the result rows past `done` are simply recomputed on resuming.
-    boundary = (ck.state, ck.psi.copy(), res.done, ck.settled)
-    last_saved = res.done
+    # every direction's last finished dwell boundary as one tuple (state row, road phase, dwells
+    # finished), replaced in a single assignment, so that an interrupt at any instant checkpoints
+    # consistent boundaries; result rows past them are simply recomputed on resuming
+    bound = [(ck.state[d].copy(), float(ck.psi[d]), int(ck.progress[d])) for d in range(2)]
+
+    def done_both() -> int:
+        return max(0, min(bd[2] for bd in bound) - s.settle)
+
+    last_saved = done_both()
 
     def save():
         nonlocal last_saved
-        ck.state, ck.psi, res.done, ck.settled = boundary
+        ck.state = np.stack([bd[0] for bd in bound])
+        ck.psi = np.array([bd[1] for bd in bound])
+        ck.progress = np.array([bd[2] for bd in bound], np.int64)
+        res.done = done_both()
         if checkpoint is not None:
             checkpoint(ck)
         last_saved = res.done
 
-    def dwell(fk, dtk, k):
-        """One dwell of both simulations at frequencies fk from t = 0 with road phases psi; record
-        its features in row k (None: a settling dwell), advance psi to the phase reached. With
-        early exit a direction whose strobe points settle on a stable orbit (engine.settle) stops
-        being stepped: the rest of its dwell is one turn of the orbit plus the remainder that
-        brings it to the dwell's end phase, stepped from the orbit's state."""
-        for d in range(2):
-            numeric[d, slot_f] = fk[d]
-            numeric[d, slot_psi0] = psi[d]
-            timestep[d] = dtk[d]
-        b.set_const()
-        time_[:] = 0.0
-        before = warning_counts(b)
-        nper = s.steps_per_period(fk)
-        feats = [DwellFeatures(), DwellFeatures()]
-        watch = [SettleWatch([s.params], [s.road.replace(f=float(fk[d]), psi0=float(psi[d]))],
-                             kinematics=s.kinematics, steps_per_period=int(nper[d]), threads=threads, model_path=s.model,
-                             max_period=MAX_PERIOD, rtol=EARLY_EXIT_RTOL) for d in range(2)] if s.early_exit else None
-        settled = [None, None]  # (step of the stop, Settled)
-        block = min(RECORD_BLOCK, int(nper.max()) * SETTLE_BLOCK_PERIODS) if s.early_exit else RECORD_BLOCK
-        expect = N * dtk  # the clock each simulation must show at the end
-        finite, steps, running = True, 0, [0, 1]
-        while running and steps < N and finite:
-            m = min(block, N - steps)
-            rec = b.rollout(m, record=("qpos", "qvel"), ids=running)
-            finite = bool(np.all(np.isfinite(rec["qpos"])) and np.all(np.isfinite(rec["qvel"])))
-            if progress is not None:
-                progress(len(running) * m)
-            idx = np.arange(steps + 1, steps + m + 1)  # rec row i is the state after step idx[i]
-            for r, d in enumerate(running):
-                q = public_from_qpos(rec["qpos"][r])
-                upto = m
-                if watch is not None and finite:
-                    v = public_from_qpos(rec["qvel"][r])
-                    for j in np.flatnonzero(idx % nper[d] == 0):
-                        left = (N - idx[j]) // nper[d]
-                        kept_from = max(1, -(-(first - idx[j]) // nper[d])) if k is not None else max(1, left)
-                        found = watch[d].push([0], np.concatenate([q[j], v[j]])[None], [idx[j] * dtk[d]],
-                                              kept_from, left)
-                        if found:
-                            settled[d], upto = (int(idx[j]), found[0]), j + 1
-                            break
-                sel = np.flatnonzero(idx[:upto] > first)
-                if k is not None and finite and sel.size:
-                    feats[d].add(q[sel], np.flatnonzero(idx[sel] % nper[d] == 0))
-            steps += m
-            running = [d for d in running if settled[d] is None]
-        for d in range(2):
-            if settled[d] is None or not finite:
-                continue
-            stop, st = settled[d]
-            turn, rest = st.period * int(nper[d]), N - stop
+    def start(d: int) -> _Dwell:
+        """Direction d's next dwell from t = 0 with the road phase its last one reached."""
+        p, psi = bound[d][2], bound[d][1]
+        row = p - s.settle if p >= s.settle else None  # None: a settling dwell, at the sweep's first f
+        col = 0 if row is None else row
+        f, dt = float(res.f[d, col]), float(res.dt[d, col])
+        numeric[d, slot_f], numeric[d, slot_psi0], timestep[d] = f, psi, dt
+        b.set_const(ids=[d])
+        time_[d] = 0.0
+        nper = int(s.steps_per_period(f))
+        watch = SettleWatch([s.params], [s.road.replace(f=f, psi0=psi)], kinematics=s.kinematics,
+                            steps_per_period=nper, threads=threads, model_path=s.model, max_period=MAX_PERIOD,
+                            rtol=EARLY_EXIT_RTOL, backoff=True) if s.early_exit else None
+        block = min(RECORD_BLOCK, nper * SETTLE_BLOCK_PERIODS) if s.early_exit else RECORD_BLOCK
+        return _Dwell(d, row, f, dt, nper, psi, min(block, N), watch, warning_counts(b))
+
+    def fail(w: _Dwell):
+        values = describe(s.params, s.road, direction=DIRECTIONS[w.d], f=w.f)
+        raise DivergenceError(
+            f"the {DIRECTIONS[w.d]} sweep diverged in its dwell at f = {w.f:g} Hz (MuJoCo "
+            f"bad-state warning, non-finite state or a stopped clock) with {values}", values=values)
+
+    def take(w: _Dwell, qpos: np.ndarray, qvel: np.ndarray) -> None:
+        """The states after steps w.steps + 1 .. w.steps + len(qpos) of w's dwell; at the end of
+        a block its strobe states go to the watch, which may stop the dwell."""
+        if not np.isfinite(qpos.sum() + qvel.sum()):  # one reduction: any nan or inf makes the sum one
+            fail(w)
+        idx = np.arange(w.steps + 1, w.steps + len(qpos) + 1)
+        q = public_from_qpos(qpos)
+        strobe = idx % w.nper == 0
+        sel = np.flatnonzero(idx > first)
+        if w.row is not None and sel.size:
+            w.feats.add(q[sel], np.flatnonzero(strobe[sel]))
+        w.steps = int(idx[-1])
+        if w.watch is not None and strobe.any():
+            w.pending.append(np.concatenate([q[strobe], public_from_qpos(qvel[strobe])], axis=1))
+        if w.steps < w.block_end:
+            return
+        if progress is not None:
+            progress(w.steps - w.reported)
+        w.reported = w.steps
+        w.block_end = min(N, w.block_end + w.block)
+        if w.watch is None or not w.pending or w.steps % w.nper or w.steps == N:
+            w.pending = []
+            return
+        X, w.pending = np.concatenate(w.pending), []
+        left = (N - w.steps) // w.nper
+        kept_from = max(1, -(-(first - w.steps) // w.nper)) if w.row is not None else max(1, left)
+        found = w.watch.push([0], X[None], [w.steps * w.dt], kept_from, left)
+        if found:
+            w.settled = (w.steps, found[0])
+        wait = w.watch.periods_to_next_look(0)
+        if wait is None:  # the watch is done with this dwell: simulate the rest in long blocks
+            w.watch, periods = None, RECORD_BLOCK // w.nper
+        else:
+            long = max(SETTLE_BLOCK_PERIODS, -(-SETTLE_BLOCK_STEPS // w.nper))
+            periods = min(long, max(SETTLE_BLOCK_PERIODS, wait)) if w.watch.candidate[0] else long
+        w.block = w.nper * max(1, periods)
+        w.block_end = min(N, w.steps + w.block)
+
+    def finish(w: _Dwell) -> None:
+        """Complete w's dwell (with early exit: one turn of its orbit plus the remainder that brings
+        it to the dwell's end phase, stepped from the orbit's state), record it, move its boundary."""
+        d, expect = w.d, N * w.dt
+        if w.settled is not None:
+            stop, st = w.settled
+            turn, rest = st.period * w.nper, N - stop
             L = min(rest, turn + rest % turn)  # the state L steps after the stop is the state at the end
             x = st.orbit[0]
-            qpos_[d], qvel_[d], time_[d] = qpos_from_public(x[:7]), qpos_from_public(x[7:]), stop * dtk[d]
+            qpos_[d], qvel_[d], time_[d] = qpos_from_public(x[:7]), qpos_from_public(x[7:]), stop * w.dt
             q = public_from_qpos(b.rollout(L, record=("qpos",), ids=[d])["qpos"][0])
-            finite = bool(np.all(np.isfinite(q)))
-            expect[d] = (stop + L) * dtk[d]
+            if not np.all(np.isfinite(q)):
+                fail(w)
+            expect = (stop + L) * w.dt
             if progress is not None:
                 progress(rest)
-            if k is not None and finite:
+            if w.row is not None:
                 # offsets o = 1 .. rest after the stop in the second half; with L < rest the orbit's
                 # state at o is record row (o - 1) mod turn
                 o = np.arange(max(1, first - stop + 1), rest + 1)
                 rows = (o - 1) % turn if L < rest else o - 1
-                feats[d].add(q[rows], np.flatnonzero((stop + o) % nper[d] == 0))
-        bad = diverged(b, before, t_end=expect, timestep=dtk) | (not finite)
-        if bad.any():
-            d = int(np.argmax(bad))
-            values = describe(s.params, s.road, direction=DIRECTIONS[d], f=float(fk[d]))
-            raise DivergenceError(
-                f"the {DIRECTIONS[d]} sweep diverged in its dwell at f = {fk[d]:g} Hz (MuJoCo "
-                f"bad-state warning, non-finite state or a stopped clock) with {values}", values=values)
-        # a direction that stopped early ends its dwell at N steps all the same
-        t_end = np.array([time_[d] if settled[d] is None else N * dtk[d] for d in range(2)])
-        for d in range(2):
-            if k is not None:
-                res.amp[d, k], res.xmin[d, k], res.xmax[d, k], res.spread[d, k], res.period[d, k] = feats[d].result()
-                res.psi0[d, k] = psi[d]
-                res.t_end[d, k] = t_end[d]
-                res.stopped[d, k] = settled[d][0] if settled[d] is not None else N
-            # the phase the road reached, as the callback computes it: omega t + psi0
-            psi[d] = math.fmod(2 * math.pi * fk[d] * t_end[d] + psi[d], 2 * math.pi)
+                w.feats.add(q[rows], np.flatnonzero((stop + o) % w.nper == 0))
+        if diverged(b, w.before, [d], t_end=np.array([expect]), timestep=np.array([w.dt]))[0]:
+            fail(w)
+        # MuJoCo's clock; a direction that stopped early ends its dwell at N steps all the same
+        t_end = float(time_[d]) if w.settled is None else N * w.dt
+        k = w.row
+        if k is not None:
+            res.amp[d, k], res.xmin[d, k], res.xmax[d, k], res.spread[d, k], res.period[d, k] = w.feats.result()
+            res.psi0[d, k], res.t_end[d, k] = w.psi0, t_end
+            res.stopped[d, k] = w.settled[0] if w.settled is not None else N
+        # the phase the road reached, as the callback computes it: omega t + psi0
+        psi = math.fmod(2 * math.pi * w.f * t_end + w.psi0, 2 * math.pi)
+        bound[d] = (b.state[d].copy(), psi, bound[d][2] + 1)
 
     try:
         with callback.installed():
-            if not boundary[3]:
-                # unrecorded dwells at the first frequency of each sweep, from rest: the recorded
-                # sweep starts on the settled response, as the paper's down sweep starts from the
-                # end of its up sweep
-                for _ in range(s.settle):
-                    dwell(res.f[:, 0], res.dt[:, 0], None)
-                boundary = (b.state.copy(), psi.copy(), 0, True)
-            while boundary[2] < n:
-                k = boundary[2]
-                if stop_after is not None and k >= stop_after:
-                    raise StopSweep(f"stopped after {k} dwells")
-                dwell(res.f[:, k], res.dt[:, k], k)
-                boundary = (b.state.copy(), psi.copy(), k + 1, True)
-                if k + 1 - last_saved >= checkpoint_every and k + 1 < n:
+            dwells = [start(d) if bound[d][2] < limit else None for d in range(2)]
+            while any(w is not None for w in dwells):
+                act = [w for w in dwells if w is not None]
+                steps = min(w.block_end - w.steps for w in act)
+                rec = b.rollout(steps, record=("qpos", "qvel"), ids=[w.d for w in act])
+                for r, w in enumerate(act):
+                    take(w, rec["qpos"][r], rec["qvel"][r])
+                    if w.settled is None and w.steps < N:
+                        continue
+                    finish(w)
+                    dwells[w.d] = start(w.d) if bound[w.d][2] < limit else None
+                if done_both() - last_saved >= checkpoint_every and done_both() < n:
                     save()
+            if limit < total:
+                raise StopSweep(f"stopped after {limit - s.settle} dwells")
     except BaseException:  # StopSweep, KeyboardInterrupt, DivergenceError: keep the finished dwells
         save()
         raise
