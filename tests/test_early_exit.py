@@ -58,7 +58,7 @@ def _features(res):
 
 def test_sweep_across_the_jumps_with_and_without_early_exit():
     """4.50-4.90 Hz in 0.01 Hz steps of 50 s, across the jumps at 4.82 (up) and 4.76 Hz (down): a
-    quarter of the dwells stop early (measured 23 of 82; at least 10 required); jumps, regions and
+    quarter of the dwells stop early (measured 25 of 82; at least 10 required); jumps, regions and
     strobe periods identical; amplitudes within 1e-8 m or rad (measured 6.5e-9: the dwells'
     early-exit tolerance is 1e-6 of each coordinate's scale, engine.stepped_sine.EARLY_EXIT_RTOL;
     at 1e-8 only 2 of the 82 dwells stop, so no tighter tolerance pays)."""
@@ -71,6 +71,22 @@ def test_sweep_across_the_jumps_with_and_without_early_exit():
     jumps, regions = _features(full)
     assert len(jumps) >= 4 and _features(fast) == (jumps, regions)
     assert {j[0] for j in jumps} == {"up", "down"}
+
+
+@pytest.mark.slow
+def test_sweep_on_the_papers_grid_across_both_jumps_with_and_without_early_exit():
+    """The paper's grid (0.001 Hz steps of 50 s) over 4.765-4.820 Hz, across the up sweep's jump
+    at 4.812-4.814 Hz and the down sweep's at 4.773-4.770 Hz: half the dwells stop early (measured
+    57 of 112); jumps, regions and strobe periods identical, amplitudes within 1e-9 m or rad
+    (measured 9.98e-10: at the edge; the small frequency steps start every dwell close to its orbit)."""
+    s = dict(fmin=4.765, fmax=4.82, df=0.001, dwell=50.0, dt=1e-3)
+    fast = run_sweep(SweepSettings(**s), threads=2).result
+    full = run_sweep(SweepSettings(**s, early_exit=False), threads=2).result
+    assert np.count_nonzero(fast.stopped < full.stopped) >= 40
+    assert np.array_equal(fast.period, full.period)
+    assert np.max(np.abs(fast.amp - full.amp)) <= 1e-9
+    jumps, regions = _features(full)
+    assert {j[0] for j in jumps} == {"up", "down"} and _features(fast) == (jumps, regions)
 
 
 def _orbit(alpha, x0, p0):
