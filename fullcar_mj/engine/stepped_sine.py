@@ -322,11 +322,12 @@ class Checkpoint:
         if not (np.all(np.isfinite(state)) and np.all(np.isfinite(psi)) and psi.shape == (2,)):
             raise ParameterError("checkpoint", "state", "a finite state and two road phases")
         res = SweepResult(settings=settings, done=done, **{k: np.asarray(arrays[k]) for k in SweepResult.ARRAYS})
-        rows = np.maximum(0, progress.astype(np.int64) - settings.settle)
+        progress = progress.astype(np.int64)
+        rows = np.maximum(0, progress - settings.settle)
         if res.amp.shape != (2, n, 7) or not all(np.all(np.isfinite(res.amp[d, :rows[d]])) for d in range(2)):
             raise ParameterError("checkpoint", "amp", f"finite amplitudes of shape (2, {n}, 7) for the "
                                  f"{rows[0]} and {rows[1]} dwells done")
-        return cls(result=res, state=state, psi=psi, progress=progress.astype(np.int64))
+        return cls(result=res, state=state, psi=psi, progress=progress)
 
 
 def _first_difference(a, b, prefix=""):
@@ -344,10 +345,10 @@ class StopSweep(Exception):
 
 
 class _Dwell:
-    """One direction's dwell in progress: where it is (steps done, the end of its current block),
-    what it has recorded (features, strobe states not yet shown to the settle watch, steps told to
-    `progress`) and, with
-    early exit, its watch and where it stopped (settled: (step, engine.settle.Settled))."""
+    """One direction's dwell in progress: where it is (steps done, its block length and the end of
+    its current block), what it has recorded (features, strobe states not yet shown to the settle
+    watch, steps told to `progress`) and, with early exit, its watch and where it stopped
+    (settled: (step, engine.settle.Settled))."""
 
     def __init__(self, d: int, row: int | None, f: float, dt: float, nper: int, psi0: float, block: int,
                  watch: SettleWatch | None, before: np.ndarray):
@@ -426,7 +427,9 @@ def run_sweep(settings: SweepSettings, *, threads: int = 2, resume: Checkpoint |
     def start(d: int) -> _Dwell:
         """Direction d's next dwell from t = 0 with the road phase its last one reached."""
         p, psi = bound[d][2], bound[d][1]
-        row = p - s.settle if p >= s.settle else None  # None: a settling dwell, at the sweep's first f
+        # None: a settling dwell, unrecorded, at the sweep's first f (from rest: the recorded sweep
+        # starts on the settled response, as the paper's down sweep starts from its up sweep's end)
+        row = p - s.settle if p >= s.settle else None
         col = 0 if row is None else row
         f, dt = float(res.f[d, col]), float(res.dt[d, col])
         numeric[d, slot_f], numeric[d, slot_psi0], timestep[d] = f, psi, dt
@@ -464,10 +467,15 @@ def run_sweep(settings: SweepSettings, *, threads: int = 2, resume: Checkpoint |
         if progress is not None:
             progress(w.steps - w.reported)
         w.reported = w.steps
-        w.block_end = min(N, w.block_end + w.block)
-        if w.watch is None or not w.pending or w.steps % w.nper or w.steps == N:
-            w.pending = []
-            return
+        # the watch looks at the end of a block that ends on a strobe instant (a block is whole
+        # periods unless a period is longer than RECORD_BLOCK; the points wait for such an end)
+        if w.watch is not None and w.pending and w.steps % w.nper == 0 and w.steps < N:
+            look(w)
+        w.block_end = min(N, w.steps + w.block)
+
+    def look(w: _Dwell) -> None:
+        """Show the watch w's pending strobe points: stop the dwell if it settled, else choose its
+        next block (short while its points nearly repeat and a look is due, else long)."""
         X, w.pending = np.concatenate(w.pending), []
         left = (N - w.steps) // w.nper
         kept_from = max(1, -(-(first - w.steps) // w.nper)) if w.row is not None else max(1, left)
@@ -476,12 +484,11 @@ def run_sweep(settings: SweepSettings, *, threads: int = 2, resume: Checkpoint |
             w.settled = (w.steps, found[0])
         wait = w.watch.periods_to_next_look(0)
         if wait is None:  # the watch is done with this dwell: simulate the rest in long blocks
-            w.watch, periods = None, RECORD_BLOCK // w.nper
-        else:
-            long = max(SETTLE_BLOCK_PERIODS, -(-SETTLE_BLOCK_STEPS // w.nper))
-            periods = min(long, max(SETTLE_BLOCK_PERIODS, wait)) if w.watch.candidate[0] else long
-        w.block = w.nper * max(1, periods)
-        w.block_end = min(N, w.steps + w.block)
+            w.watch, w.block = None, RECORD_BLOCK
+            return
+        long = max(SETTLE_BLOCK_PERIODS, -(-SETTLE_BLOCK_STEPS // w.nper))
+        periods = min(long, max(SETTLE_BLOCK_PERIODS, wait)) if w.watch.candidate[0] else long
+        w.block = min(RECORD_BLOCK, w.nper * periods)
 
     def finish(w: _Dwell) -> None:
         """Complete w's dwell (with early exit: one turn of its orbit plus the remainder that brings
