@@ -189,3 +189,31 @@ def test_simultaneity_counts_alpha_where_coordinates_disagree():
     assert c.ours.startswith("all seven periodic or all non-periodic at 2 of 3 values")
     assert c.difference == "1 values disagree" and "alpha [deg]: 30 " in c.reading
     assert c.status == "differs"
+
+
+def test_a_stage_fingerprint_holds_every_project_module_its_job_loads():
+    """The cache key is read from the import statements: every project file a job has loaded once
+    imported (in a fresh interpreter) is in its stage's fingerprint, and a change to any of them
+    changes it (fig4's label code in jobs/scan.py was once missing from a hand-kept list)."""
+    import subprocess
+    import sys
+    jobs = sorted({st.job for st in stages.STAGES.values()})
+    code = ("import importlib, json, sys; from pathlib import Path; root = Path(sys.argv[1]); "
+            "importlib.import_module(sys.argv[2]); "
+            "print(json.dumps(sorted({str(Path(m.__file__).resolve().relative_to(root)) for m in list(sys.modules.values()) "
+            "if getattr(m, '__file__', None) and Path(m.__file__).resolve().is_relative_to(root) "
+            "and Path(m.__file__).resolve().relative_to(root).parts[0] in ('fullcar_mj', 'analysis') "
+            "and Path(m.__file__).suffix == '.py'})))")
+    for job in jobs:
+        out = subprocess.run([sys.executable, "-c", code, str(stages.ROOT), job], capture_output=True, text=True,
+                             check=True).stdout
+        loaded = set(json.loads(out))
+        static = {p.relative_to(stages.ROOT).as_posix() for p in stages.imported_sources(job)}
+        assert loaded and loaded <= static, (job, sorted(loaded - static))
+        assert not {"fullcar_mj/reproduce.py", "fullcar_mj/jobs/stages.py", "fullcar_mj/jobs/report.py"} & static, job
+    fig4 = stages.STAGES["fig4"]
+    fp = stages.fingerprint(fig4, ["--num", "3"], str(MODEL_PATH))
+    assert {"fullcar_mj/jobs/scan.py", "fullcar_mj/engine/settle.py", "fullcar_mj/engine/csrc/passive.c",
+            "analysis/classify.py"} <= set(fp["sources"])
+    assert "fullcar_mj/wolfstudy.py" not in fp["sources"]
+    assert not set(stages.PRESENTATION) & set(fp["sources"])

@@ -2,15 +2,19 @@
 fidelity, and the cache that skips a stage whose inputs have not changed.
 
 A stage runs its job (python -m fullcar_mj.<job>, in-process) into OUT/cache/<stage>/. Its
-fingerprint is what determines its numbers: its arguments, the model file, the source files that
-compute them and the library versions (--threads is left out: batches are bit-identical across
-thread counts). stage.json records the fingerprint; a stage is cached only if it finished with the
-same fingerprint and every output it lists is there and readable.
+fingerprint is what determines its outputs: its arguments, the model file, the C callback, every
+project module its job imports (read from the import statements, directly or through other
+project modules, so a module cannot be forgotten) and the library versions (--threads is left
+out: batches are bit-identical across thread counts). stage.json records the fingerprint; a
+stage is cached only if it finished with the same fingerprint and every output it lists is there
+and readable.
 """
 
 from __future__ import annotations
 
+import ast
 import dataclasses
+import functools
 import hashlib
 import importlib
 import json
@@ -34,8 +38,7 @@ ROOT = Path(__file__).resolve().parents[2]
 class Stage:
     name: str
     title: str
-    job: str  #: the module run as the job (python -m <job>)
-    sources: tuple[str, ...]  #: globs (relative to the repository) of the code that computes its numbers
+    job: str  #: the module run as the job (python -m <job>); the Python it imports is in the fingerprint
     outputs: tuple[str, ...]  #: files the report reads; the first PNG is the figure
 
     @property
@@ -47,37 +50,32 @@ class Stage:
         return importlib.import_module(self.job).main(argv)
 
 
-#: every stage depends on the model and the engine layers and the shared job code (the reference ODE
-#: computes none of their numbers)
-_CORE = ("models/fullcar.xml", "fullcar_mj/model/*.py", "fullcar_mj/engine/*.py", "fullcar_mj/engine/csrc/*.c",
-         "fullcar_mj/jobs/cli.py", "analysis/validate.py")
-_LYAP = ("fullcar_mj/jobs/exponents.py", "analysis/exponents.py", "analysis/classify.py",
-         "analysis/periodicity.py")
-_ORBITS = ("fullcar_mj/continuation.py", "fullcar_mj/jobs/orbits.py", "analysis/continuation.py")
+#: what every stage depends on besides the Python its job imports (the model is fingerprinted
+#: from the path it is given)
+_NON_PYTHON = ("fullcar_mj/engine/csrc/*.c", "fullcar_mj/engine/csrc/*.h")
+#: imported by the jobs but deliberately not inputs: they write metadata, recordings and figures, not
+#: numbers (what they import still counts)
+PRESENTATION = ("fullcar_mj/jobs/output.py", "fullcar_mj/jobs/rerun_log.py", "fullcar_mj/jobs/figures.py")
 
 STAGES = {
     "fig3": Stage("fig3", "Fig. 3: frequency response, f increasing and decreasing", "fullcar_mj.sweep",
-                  ("fullcar_mj/sweep.py", "fullcar_mj/jobs/sweep_tables.py", "fullcar_mj/jobs/paper.py",
-                   "analysis/frequency_response.py", "analysis/periodicity.py"),
                   ("sweep.png", "sweep.npz", "comparison.csv", "jumps.csv", "regions.csv")),
     "fig4": Stage("fig4", "Fig. 4: bifurcation diagram in alpha, all seven coordinates", "fullcar_mj.bifurcate",
-                  ("fullcar_mj/bifurcate.py",) + _LYAP, ("bifurcation.png", "bifurcation.npz")),
+                  ("bifurcation.png", "bifurcation.npz")),
     "fig5": Stage("fig5", "Fig. 5: enlargement 34-136 deg and lambda1 against alpha", "fullcar_mj.lyapunov",
-                  ("fullcar_mj/lyapunov.py",) + _LYAP, ("lyapunov_alpha.png", "lyapunov_alpha.npz")),
+                  ("lyapunov_alpha.png", "lyapunov_alpha.npz")),
     "fig6": Stage("fig6", "Fig. 6: Poincare maps at alpha = 58 deg", "fullcar_mj.poincare",
-                  ("fullcar_mj/poincare.py", "analysis/sections.py"), ("poincare.png", "poincare.npz")),
+                  ("poincare.png", "poincare.npz")),
     "fig7": Stage("fig7", "Fig. 7: time response z_s(t) at alpha = 58 deg", "fullcar_mj.timeresponse",
-                  ("fullcar_mj/timeresponse.py",), ("timeresponse.png", "timeresponse.npz")),
+                  ("timeresponse.png", "timeresponse.npz")),
     "lyapunov": Stage("lyapunov", "Lyapunov exponents at alpha = 58 deg", "fullcar_mj.lyapunov",
-                      ("fullcar_mj/lyapunov.py", "fullcar_mj/jobs/paper.py") + _LYAP, ("lyapunov.png", "lyapunov.json")),
+                      ("lyapunov.png", "lyapunov.json")),
     "wolf": Stage("wolf", "Sec. 4: Wolf's exponent per coordinate over a grid of its settings", "fullcar_mj.wolfstudy",
-                  ("fullcar_mj/wolfstudy.py", "fullcar_mj/jobs/wolf_claims.py", "fullcar_mj/jobs/paper.py",
-                   "analysis/wolf_study.py", "analysis/exponents.py"),
                   ("wolfstudy.png", "wolfstudy.json", "wolfstudy.npz", "wolfstudy.csv")),
     "orbits_f": Stage("orbits_f", "Beyond the paper: the period-1 orbit continued in f at alpha = 58 deg",
-                      "fullcar_mj.continuation", _ORBITS, ("branch.png", "branch.npz", "bifurcations.csv")),
+                      "fullcar_mj.continuation", ("branch.png", "branch.npz", "bifurcations.csv")),
     "orbits_alpha": Stage("orbits_alpha", "Beyond the paper: the period-1 orbit continued in alpha at f = 3.2 Hz",
-                          "fullcar_mj.continuation", _ORBITS, ("branch.png", "branch.npz", "bifurcations.csv")),
+                          "fullcar_mj.continuation", ("branch.png", "branch.npz", "bifurcations.csv")),
 }
 #: cheap stages first, so that an interrupted long run has the most figures
 RUN_ORDER = ("fig7", "fig6", "lyapunov", "orbits_alpha", "fig4", "fig5", "orbits_f", "wolf", "fig3")
@@ -140,9 +138,47 @@ def _sha(path: Path) -> str:
     return hashlib.sha256(Path(path).read_bytes()).hexdigest()
 
 
+def _module_file(name: str) -> Path | None:
+    """The file of project module `name` (dotted), None for a module outside the repository."""
+    path = ROOT.joinpath(*name.split("."))
+    for f in (path.with_suffix(".py"), path / "__init__.py"):
+        if f.is_file():
+            return f
+    return None
+
+
+@functools.lru_cache(maxsize=None)
+def imported_sources(module: str) -> frozenset[Path]:
+    """The project's Python files that `module` imports, directly or through other project modules,
+    with the packages they are in: every import statement of every file counts, run or not."""
+    seen: set[Path] = set()
+    todo = [module]
+    while todo:
+        name = todo.pop()
+        parts = name.split(".")
+        for i in range(1, len(parts) + 1):  # importing a.b.c runs a/__init__ and a/b/__init__ too
+            f = _module_file(".".join(parts[:i]))
+            if f is None or f in seen:
+                continue
+            seen.add(f)
+            package = ".".join(parts[:i]) if f.name == "__init__.py" else ".".join(parts[:i - 1])
+            for node in ast.walk(ast.parse(f.read_text(), str(f))):
+                if isinstance(node, ast.Import):
+                    todo += [a.name for a in node.names]
+                elif isinstance(node, ast.ImportFrom):
+                    base = node.module or ""
+                    if node.level:
+                        up = package.split(".")[:len(package.split(".")) - node.level + 1]
+                        base = ".".join(up + ([base] if base else []))
+                    todo.append(base)  # the module, and each name that is a submodule of it
+                    todo += [f"{base}.{a.name}" for a in node.names if a.name != "*"]
+    return frozenset(seen)
+
+
 def fingerprint(stage: Stage, argv: list[str], model: str) -> dict:
-    """What determines the stage's numbers (see the module docstring)."""
-    files = sorted({p for pattern in _CORE + stage.sources for p in ROOT.glob(pattern)})
+    """What determines the stage's outputs (see the module docstring)."""
+    files = sorted({p for p in imported_sources(stage.job) if p.relative_to(ROOT).as_posix() not in PRESENTATION}
+                   | {p for pattern in _NON_PYTHON for p in ROOT.glob(pattern)})
     return {
         "stage": stage.name, "argv": argv, "model_sha256": _sha(model),
         "sources": {p.relative_to(ROOT).as_posix(): _sha(p) for p in files},
