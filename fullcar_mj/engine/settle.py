@@ -4,9 +4,10 @@ Once a run's strobe points nearly repeat with some period k <= MAX_PERIOD (to CA
 each coordinate's scale over two full repeats, analysis.periodicity.settled_period), its orbit is
 solved for instead of waited for: Newton's method on P^k(x) = x from the current state, with one
 Jacobian D(P^k) by forward finite differences of real MuJoCo period maps (15 simulations of k
-periods in one batch) and chord iterations (one simulation each). The run stops only if
+periods in one batch) and chord iterations (one simulation each, until the orbit is exact to
+NEWTON_RTOL of the scale, at most CHORD_ITERATIONS). The run stops only if
 
-* Newton converged: |P^k(x*) - x*| and the next correction are below RTOL / 10 of the scale;
+* Newton converged: |P^k(x*) - x*| and the next correction are below rtol / 10 of the scale;
 * the orbit is stable: every Floquet multiplier has |mu| <= 1 - MARGIN (a run that merely
   passes near an unstable orbit, or still drifts near a Neimark-Sacker point, is not stopped);
 * the run's remaining deviation from the orbit, propagated linearly (J^j (x - x*) over the j
@@ -53,8 +54,11 @@ FLOOR = 1e-6
 MARGIN = 1e-3
 #: forward-difference step of the Jacobian, relative to FD_SCALE (sqrt of the map's round-off)
 FD_STEP = 1e-7
-#: chord iterations after the Jacobian
+#: chord iterations after the Jacobian, at most (they stop once |P^k(x) - x| and the next correction
+#: are below NEWTON_RTOL of each coordinate's scale: one or two from a candidate, each ~1e-3 or less
+#: of the one before)
 CHORD_ITERATIONS = 4
+NEWTON_RTOL = RTOL / 10
 #: a candidate that failed is looked at again after this many periods at the earliest (then doubled)
 COOLDOWN = 8
 #: a run whose candidates failed this often is not looked at again
@@ -62,7 +66,7 @@ MAX_FAILURES = 4
 #: a candidate that was not promising is looked at again after COOLDOWN periods, doubled with every
 #: such miss up to this many times
 MAX_MISS_DOUBLINGS = 4
-#: the simulations one check costs, in units of k forcing periods of one simulation
+#: the simulations one check costs at most, in units of k forcing periods of one simulation
 CHECK_COST = 15 + CHORD_ITERATIONS
 #: a candidate is checked only when the decay of its recurrences predicts a deviation at most this
 #: many times what the check accepts (the prediction is rough: a generous slack costs a few checks,
@@ -74,13 +78,15 @@ PREDICT_SLACK = 10.0
 class Settled:
     """A run whose rest is known: index, orbit period k, its k strobe states from the stop on
     (orbit[i] = the state i periods after the stop, modulo k), its Floquet multipliers (sorted by
-    modulus) and lambda1 = ln|mu|max / (k T) [1/s]."""
+    modulus), lambda1 = ln|mu|max / (k T) [1/s] and the Jacobian D(P^k) (14, 14) they are the
+    eigenvalues of."""
 
     index: int
     period: int
     orbit: np.ndarray
     multipliers: np.ndarray
     lambda1: float
+    jacobian: np.ndarray
 
 
 class SettleWatch:
@@ -226,19 +232,35 @@ class SettleWatch:
         Z = Z.reshape(m, 15, 14)
         J = (Z[:, 1:] - Z[:, :1]).transpose(0, 2, 1) / h  # (m, 14, 14): column j = d P^k / d x_j
         A = J - np.eye(14)
-        x, G = X.copy(), Z[:, 0] - X
-        for _ in range(CHORD_ITERATIONS):  # chord Newton: the same Jacobian, one simulation per step
-            with np.errstate(all="ignore"):
-                x = x - np.linalg.solve(A, G[..., None])[..., 0]
-            Y, path, bad = run(15 * np.arange(m), x, k)
-            ok &= ~bad
-            G = Y - x
         tol = self.rtol * scale
-        with np.errstate(all="ignore"):
-            step = np.abs(np.linalg.solve(A, G[..., None])[..., 0])
+
+        def correction(c, G):
+            with np.errstate(all="ignore"):
+                return np.linalg.solve(A[c], G[..., None])[..., 0]
+
+        # chord Newton: the same Jacobian, one simulation per step, until |P^k(x) - x| and the next
+        # correction are both below NEWTON_RTOL of the scale (a candidate that has converged is not
+        # stepped again): the orbit is then as exact as a strobe run's whatever the tolerance of the
+        # deviation, so a sweep's amplitudes from it carry no error of its own
+        x, G = X.copy(), Z[:, 0] - X
+        step = correction(slice(None), G)
+        path = np.full((m, int(k.max()), 14), np.nan)
+        evaluated = np.zeros(m, bool)  # whether G is the residual of an x reached by a correction
+        tight = NEWTON_RTOL * scale
+        for _ in range(CHORD_ITERATIONS):
+            going = ok & ~(evaluated & np.all(np.abs(G) <= tight, axis=1) & np.all(np.abs(step) <= tight, axis=1))
+            c = np.flatnonzero(going)
+            if c.size == 0:
+                break
+            x[c] = x[c] - step[c]
+            Y, path_c, bad = run(15 * c, x[c], k[c])
+            ok[c] &= ~bad
+            G[c], path[c, :path_c.shape[1]], evaluated[c] = Y - x[c], path_c, True
+            step[c] = correction(c, G[c])
+        step = np.abs(step)
         found = {}
         for c in range(m):
-            if not (ok[c] and np.all(np.isfinite(J[c])) and np.all(np.abs(G[c]) <= tol[c] / 10)
+            if not (ok[c] and evaluated[c] and np.all(np.isfinite(J[c])) and np.all(np.abs(G[c]) <= tol[c] / 10)
                     and np.all(step[c] <= tol[c] / 10)):
                 continue
             mu = np.linalg.eigvals(J[c])
@@ -247,7 +269,7 @@ class SettleWatch:
             if rho > 1 - MARGIN:
                 continue
             orbit = np.vstack([x[c][None], path[c, :k[c] - 1]])  # x*, P(x*), ..., P^(k-1)(x*)
-            s = Settled(int(ids[c]), int(k[c]), orbit, mu, float(np.log(rho) / (k[c] * self.roads[ids[c]].period)))
+            s = Settled(int(ids[c]), int(k[c]), orbit, mu, float(np.log(rho) / (k[c] * self.roads[ids[c]].period)), J[c])
             worst = _worst_deviation(J[c], X[c] - x[c], int(k[c]), kept_from[c], left[c], tol[c])
             found[int(ids[c])] = (s, None, None) if SAFETY * worst <= 1.0 else (s, J[c], worst)
         return found
