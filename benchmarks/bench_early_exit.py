@@ -11,6 +11,9 @@
    --slice dwells at a few frequencies across the range, each after the settling dwell, with and
    without early exit; the cost per dwell interpolated in f and summed over the whole grid gives
    the preset's extrapolated wall time (target: <= 25 min on 2 cores).
+
+Each line also gives the simulation steps done (every mujoco.batch call, the early-exit checks
+included) and their ratio: the work saved, which does not depend on how busy the machine is.
 """
 
 from __future__ import annotations
@@ -26,6 +29,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 os.environ.setdefault("FULLCAR_NO_PROGRESS", "1")
 
+import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 
 from fullcar_mj import bifurcate  # noqa: E402
@@ -35,10 +39,34 @@ from fullcar_mj.jobs import paper  # noqa: E402
 SLICE_FREQUENCIES = (0.3, 1.5, 3.0, 4.5, 6.0, 8.0, 9.8)
 
 
+class StepCount:
+    """Simulation steps done by every mujoco.batch call while active, checks included: the work,
+    which unlike wall time does not depend on how busy the machine is (a virtual machine whose host
+    takes CPU time from it can run 2 x slower for minutes)."""
+
+    steps = 0
+
+    @classmethod
+    def install(cls) -> None:
+        Batch = mujoco.batch.Batch
+        step, rollout = Batch.step, Batch.rollout
+
+        def counted_step(self, ids=None, nstep=1, *a, **k):
+            cls.steps += nstep * (self.nsim if ids is None else len(ids))
+            return step(self, ids, nstep, *a, **k)
+
+        def counted_rollout(self, nstep, *a, ids=None, **k):
+            cls.steps += nstep * (self.nsim if ids is None else len(ids))
+            return rollout(self, nstep, *a, ids=ids, **k)
+
+        Batch.step, Batch.rollout = counted_step, counted_rollout
+
+
 def timed(fn):
-    t = time.perf_counter()
+    """(wall time, simulation steps, result) of fn()."""
+    n, t = StepCount.steps, time.perf_counter()
     out = fn()
-    return time.perf_counter() - t, out
+    return time.perf_counter() - t, StepCount.steps - n, out
 
 
 def bench_bifurcate(threads: int) -> None:
@@ -46,53 +74,61 @@ def bench_bifurcate(threads: int) -> None:
         runs = {}
         for name, extra in (("early exit", []), ("full", ["--no-early-exit"])):
             out = Path(d) / name.replace(" ", "_")
-            wall, rc = timed(lambda: bifurcate.main(["--threads", str(threads), "--out", str(out)] + extra))
+            wall, steps, rc = timed(lambda: bifurcate.main(["--threads", str(threads), "--out", str(out)] + extra))
             assert rc == 0
             with np.load(out / "bifurcation.npz") as z:
-                runs[name] = (wall, z["q"].copy(), z["orbit_period"].copy(), json.loads(str(z["meta"])))
-        (w1, q1, k1, _), (w0, q0, _, _) = runs["early exit"], runs["full"]
+                runs[name] = (wall, steps, z["q"].copy(), z["orbit_period"].copy())
+        (w1, n1, q1, k1), (w0, n0, q0, _) = runs["early exit"], runs["full"]
         stopped = k1 > 0
         diff = float(np.max(np.abs(q1[stopped] - q0[stopped]))) if stopped.any() else 0.0
         same = bool(np.array_equal(q1[~stopped], q0[~stopped], equal_nan=True))
         print(f"bifurcate default (360 x 300 periods): full {w0:.1f} s, early exit {w1:.1f} s = {w0 / w1:.2f} x "
-              f"(target >= 1.5 x, <= 30 s); {int(stopped.sum())} of {len(k1)} values stopped; stopped values within "
+              f"(target >= 1.5 x, <= 30 s); steps simulated (checks included) {n0 / 1e6:.2f} M and {n1 / 1e6:.2f} M "
+              f"= {n0 / n1:.2f} x; {int(stopped.sum())} of {len(k1)} values stopped; stopped values within "
               f"{diff:.1e}, the others bit-identical: {same}")
 
 
 def sweep_pair(settings: dict, threads: int):
-    w1, fast = timed(lambda: run_sweep(SweepSettings(**settings), threads=threads).result)
-    w0, full = timed(lambda: run_sweep(SweepSettings(**settings, early_exit=False), threads=threads).result)
-    return w0, w1, fast, full
+    """(wall, steps) without and with early exit, and both results."""
+    w1, n1, fast = timed(lambda: run_sweep(SweepSettings(**settings), threads=threads).result)
+    w0, n0, full = timed(lambda: run_sweep(SweepSettings(**settings, early_exit=False), threads=threads).result)
+    return (w0, n0), (w1, n1), fast, full
 
 
 def bench_sweeps(threads: int, slice_dwells: int) -> None:
     s = dict(fmin=2.5, fmax=6.0, df=0.01, dwell=20.0, dt=1e-3)
-    w0, w1, fast, full = sweep_pair(s, threads)
+    (w0, n0), (w1, n1), fast, full = sweep_pair(s, threads)
     print(f"default sweep (2.5-6 Hz, df 0.01 Hz, 20 s per step): full {w0:.1f} s, early exit {w1:.1f} s = "
-          f"{w0 / w1:.2f} x; {int((fast.stopped < full.stopped).sum())} of {fast.stopped.size} dwells stopped; "
-          f"amplitudes within {np.max(np.abs(fast.amp - full.amp)):.1e}")
+          f"{w0 / w1:.2f} x (steps {n0 / n1:.2f} x); {int((fast.stopped < full.stopped).sum())} of "
+          f"{fast.stopped.size} dwells stopped; amplitudes within {np.max(np.abs(fast.amp - full.amp)):.1e}")
     p = paper.SWEEP_PROTOCOL
     grid = frequency_grid(p["fmin"], p["fmax"], p["df"])
     per_dwell = {"full": [], "early exit": []}
+    steps_per_dwell = {"full": [], "early exit": []}
     print(f"paper preset ({p['fmin']:g}-{p['fmax']:g} Hz, df {p['df']:g} Hz, {p['dwell']:g} s per step, "
           f"{len(grid)} dwells each way), slices of {slice_dwells} dwells:")
     for f0 in SLICE_FREQUENCIES:
         s = dict(fmin=f0, fmax=f0 + (slice_dwells - 1) * p["df"], df=p["df"], dwell=p["dwell"], dt=p["dt"],
                  settle=1)
-        w0, w1, fast, full = sweep_pair(s, threads)
+        (w0, n0), (w1, n1), fast, full = sweep_pair(s, threads)
         n = fast.stopped.size  # dwells of both directions (the settling dwells come on top)
         per_dwell["full"].append(w0 / n)
         per_dwell["early exit"].append(w1 / n)
-        print(f"  {f0:5.2f} Hz: full {w0 / n:.3f} s per dwell, early exit {w1 / n:.3f} s = {w0 / w1:.2f} x; "
-              f"{int((fast.stopped < full.stopped).sum())} of {n} stopped; amplitudes within "
-              f"{np.max(np.abs(fast.amp - full.amp)):.1e}")
+        steps_per_dwell["full"].append(n0 / n)
+        steps_per_dwell["early exit"].append(n1 / n)
+        print(f"  {f0:5.2f} Hz: full {w0 / n:.3f} s per dwell, early exit {w1 / n:.3f} s = {w0 / w1:.2f} x "
+              f"(steps {n0 / n1:.2f} x); {int((fast.stopped < full.stopped).sum())} of {n} stopped; amplitudes "
+              f"within {np.max(np.abs(fast.amp - full.amp)):.1e}")
+    total = {}
     for name, cost in per_dwell.items():
-        total = 2 * float(np.sum(np.interp(grid, SLICE_FREQUENCIES, cost)))
-        print(f"  extrapolated paper preset, {name}: {total / 60:.1f} min" +
+        total[name] = 2 * float(np.sum(np.interp(grid, SLICE_FREQUENCIES, cost)))
+        work = 2 * float(np.sum(np.interp(grid, SLICE_FREQUENCIES, steps_per_dwell[name])))
+        print(f"  extrapolated paper preset, {name}: {total[name] / 60:.1f} min, {work / 1e9:.2f} G steps" +
               (" (target <= 25 min)" if name == "early exit" else ""))
 
 
 def main() -> int:
+    StepCount.install()
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--threads", type=int, default=0, help="0: all cores")
     ap.add_argument("--skip-sweep", action="store_true")

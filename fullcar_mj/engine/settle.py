@@ -54,10 +54,11 @@ FLOOR = 1e-6
 MARGIN = 1e-3
 #: forward-difference step of the Jacobian, relative to FD_SCALE (sqrt of the map's round-off)
 FD_STEP = 1e-7
-#: chord iterations after the Jacobian, at most (they stop once |P^k(x) - x| and the next correction
-#: are below NEWTON_RTOL of each coordinate's scale: one or two from a candidate, each ~1e-3 or less
-#: of the one before)
+#: chord iterations after the Jacobian, at most (one or two from a candidate: each correction is
+#: ~1e-3 or less of the one before)
 CHORD_ITERATIONS = 4
+#: the chord iterations stop once |P^k(x) - x| and the next correction are below this fraction of
+#: each coordinate's scale (for every watch: a sweep's amplitudes come from the orbit)
 NEWTON_RTOL = RTOL / 10
 #: a candidate that failed is looked at again after this many periods at the earliest (then doubled)
 COOLDOWN = 8
@@ -78,15 +79,13 @@ PREDICT_SLACK = 10.0
 class Settled:
     """A run whose rest is known: index, orbit period k, its k strobe states from the stop on
     (orbit[i] = the state i periods after the stop, modulo k), its Floquet multipliers (sorted by
-    modulus), lambda1 = ln|mu|max / (k T) [1/s] and the Jacobian D(P^k) (14, 14) they are the
-    eigenvalues of."""
+    modulus) and lambda1 = ln|mu|max / (k T) [1/s]."""
 
     index: int
     period: int
     orbit: np.ndarray
     multipliers: np.ndarray
     lambda1: float
-    jacobian: np.ndarray
 
 
 class SettleWatch:
@@ -269,7 +268,7 @@ class SettleWatch:
             if rho > 1 - MARGIN:
                 continue
             orbit = np.vstack([x[c][None], path[c, :k[c] - 1]])  # x*, P(x*), ..., P^(k-1)(x*)
-            s = Settled(int(ids[c]), int(k[c]), orbit, mu, float(np.log(rho) / (k[c] * self.roads[ids[c]].period)), J[c])
+            s = Settled(int(ids[c]), int(k[c]), orbit, mu, float(np.log(rho) / (k[c] * self.roads[ids[c]].period)))
             worst = _worst_deviation(J[c], X[c] - x[c], int(k[c]), kept_from[c], left[c], tol[c])
             found[int(ids[c])] = (s, None, None) if SAFETY * worst <= 1.0 else (s, J[c], worst)
         return found
