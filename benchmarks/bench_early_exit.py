@@ -19,7 +19,6 @@ included) and their ratio: the work saved, which does not depend on how busy the
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import sys
 import tempfile
@@ -119,11 +118,10 @@ def bench_sweeps(threads: int, slice_dwells: int) -> None:
         print(f"  {f0:5.2f} Hz: full {w0 / n:.3f} s per dwell, early exit {w1 / n:.3f} s = {w0 / w1:.2f} x "
               f"(steps {n0 / n1:.2f} x); {int((fast.stopped < full.stopped).sum())} of {n} stopped; amplitudes "
               f"within {np.max(np.abs(fast.amp - full.amp)):.1e}")
-    total = {}
     for name, cost in per_dwell.items():
-        total[name] = 2 * float(np.sum(np.interp(grid, SLICE_FREQUENCIES, cost)))
+        total = 2 * float(np.sum(np.interp(grid, SLICE_FREQUENCIES, cost)))
         work = 2 * float(np.sum(np.interp(grid, SLICE_FREQUENCIES, steps_per_dwell[name])))
-        print(f"  extrapolated paper preset, {name}: {total[name] / 60:.1f} min, {work / 1e9:.2f} G steps" +
+        print(f"  extrapolated paper preset, {name}: {total / 60:.1f} min, {work / 1e9:.2f} G steps" +
               (" (target <= 25 min)" if name == "early exit" else ""))
 
 

@@ -167,9 +167,9 @@ def imported_sources(module: str) -> frozenset[Path]:
                     todo += [a.name for a in node.names]
                 elif isinstance(node, ast.ImportFrom):
                     base = node.module or ""
-                    if node.level:
-                        up = package.split(".")[:len(package.split(".")) - node.level + 1]
-                        base = ".".join(up + ([base] if base else []))
+                    if node.level:  # from . / from .. : the package, or the one above it
+                        up = package.rsplit(".", node.level - 1)[0]
+                        base = f"{up}.{base}" if base else up
                     todo.append(base)  # the module, and each name that is a submodule of it
                     todo += [f"{base}.{a.name}" for a in node.names if a.name != "*"]
     return frozenset(seen)
