@@ -275,3 +275,35 @@ def test_the_simulation_model_without_visual_geoms_steps_bit_for_bit_the_same():
     np.testing.assert_array_equal(out[0], out[1])
     tr = fc.simulate(fc.Params(), fc.Road(), duration=2000 * visual.opt.timestep, record_every=2000)
     np.testing.assert_array_equal(tr.q[-1], out[0][[0, 2, 1, 3, 4, 5, 6]])
+
+
+def test_the_clockless_stage_timer_changes_no_number_and_is_put_back():
+    """installed() swaps the bindings' clock-reading mjcb_time (100 calls an RK4 step) for one
+    that returns 0: the states are bit-for-bit those stepped with the clock, mjData.timer stays
+    zero inside, and the bindings' own timer is back afterwards; a timer somebody set stays."""
+    m = build_model(fc.Params(), fc.Road(), visual=False)
+
+    def run():
+        d = mujoco.MjData(m)
+        d.qpos[0] = 0.05
+        mujoco.mj_step(m, d, nstep=3000)
+        return np.concatenate([d.qpos, d.qvel]), d.timer[mujoco.mjtTimer.mjTIMER_STEP].duration
+
+    with callback.installed():
+        assert mujoco.get_mjcb_time() is callback.NO_TIMER
+        fast, fast_timer = run()
+        mujoco.set_mjcb_time(None)  # the bindings' clock, inside the same block
+        timed, timed_timer = run()
+        mujoco.set_mjcb_time(callback.NO_TIMER)
+    assert mujoco.get_mjcb_time() is None  # the bindings' default again
+    np.testing.assert_array_equal(fast, timed)
+    assert fast_timer == 0 and timed_timer > 0
+
+    calls = []
+    mujoco.set_mjcb_time(lambda: calls.append(1) or 0.0)
+    try:
+        with callback.installed():
+            run()
+        assert len(calls) >= 3000  # somebody's timer was left in place
+    finally:
+        mujoco.set_mjcb_time(None)

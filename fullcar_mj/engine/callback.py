@@ -2,9 +2,12 @@
 
 mjcb_passive is process-global. The C function recognizes the models built from models/fullcar.xml
 and leaves every other model alone; `installed()` sets it for the duration of a block and restores
-whatever was there before, refusing to replace somebody else's callback silently. On loading, the
-library's MuJoCo headers must match the running MuJoCo, and the numerics it reads by name must be
-the ones the model contract (model.mjcf.NUMERICS) writes.
+whatever was there before, refusing to replace somebody else's callback silently. For the same
+block it replaces the Python bindings' default stage timer (mjcb_time, which reads the clock 100
+times an RK4 step to fill mjData.timer: 28 % of a step of this model) with one that returns 0; a
+timer somebody installed is left alone. On loading, the library's MuJoCo headers must match the
+running MuJoCo, and the numerics it reads by name must be the ones the model contract
+(model.mjcf.NUMERICS) writes.
 """
 
 from __future__ import annotations
@@ -20,6 +23,7 @@ import numpy as np
 from ..model.mjcf import NUMERICS
 
 _PASSIVE_T = ctypes.CFUNCTYPE(None, ctypes.c_void_p, ctypes.c_void_p)
+_TIMER_T = ctypes.CFUNCTYPE(ctypes.c_double)
 
 
 def _load() -> ctypes.CDLL:
@@ -41,6 +45,7 @@ def _load() -> ctypes.CDLL:
     lib.fullcar_is_model.restype = ctypes.c_int
     lib.fullcar_numeric_name.argtypes = [ctypes.c_int]
     lib.fullcar_numeric_name.restype = ctypes.c_char_p
+    lib.fullcar_no_timer.restype = ctypes.c_double
     reads = tuple(lib.fullcar_numeric_name(i).decode() for i in range(lib.fullcar_numeric_count()))
     if reads != NUMERICS:
         raise ImportError(f"the compiled callback reads the numerics {reads}, the model contract writes "
@@ -53,10 +58,13 @@ HEADER_VERSION = LIB.fullcar_mujoco_header_version()
 #: The C function as a ctypes function pointer (what mujoco.set_mjcb_passive and Batch accept).
 PASSIVE = ctypes.cast(LIB.fullcar_passive, _PASSIVE_T)
 _ADDRESS = ctypes.cast(PASSIVE, ctypes.c_void_p).value
+#: A stage timer that returns 0 without reading the clock (mjData.timer stays zero).
+NO_TIMER = ctypes.cast(LIB.fullcar_no_timer, _TIMER_T)
 
 _lock = threading.Lock()
 _depth = 0
 _previous = None
+_timer_replaced = False
 
 
 def _is_ours(cb) -> bool:
@@ -71,7 +79,7 @@ def _is_ours(cb) -> bool:
 @contextlib.contextmanager
 def installed():
     """Install the callback for the duration of the block (re-entrant)."""
-    global _depth, _previous
+    global _depth, _previous, _timer_replaced
     with _lock:
         if _depth == 0:
             current = mujoco.get_mjcb_passive()
@@ -81,6 +89,10 @@ def installed():
                     "silently: uninstall it with mujoco.set_mjcb_passive(None) first")
             _previous = current
             mujoco.set_mjcb_passive(PASSIVE)
+            # None is the bindings' own clock timer; anything else was set by somebody on purpose
+            _timer_replaced = mujoco.get_mjcb_time() is None
+            if _timer_replaced:
+                mujoco.set_mjcb_time(NO_TIMER)
         _depth += 1
     try:
         yield PASSIVE
@@ -90,6 +102,9 @@ def installed():
             if _depth == 0:
                 mujoco.set_mjcb_passive(_previous)
                 _previous = None
+                if _timer_replaced:
+                    mujoco.set_mjcb_time(None)
+                    _timer_replaced = False
 
 
 def _model_ptr(m: mujoco.MjModel) -> int:

@@ -252,3 +252,9 @@ int fullcar_is_model(const mjModel* m) { return is_fullcar(m); }
 // The names of the numerics the callback reads (i < fullcar_numeric_count()), for the layout check.
 int fullcar_numeric_count(void) { return NNUMERIC; }
 const char* fullcar_numeric_name(int i) { return i >= 0 && i < NNUMERIC ? FULLCAR_NUMERICS[i] : NULL; }
+
+// A stage timer that does not read the clock, installed as mjcb_time while the callback is.
+// MuJoCo's Python bindings install a default mjcb_time (clock_gettime), which mj_step calls
+// around each of its stages to fill mjData.timer, 100 times an RK4 step: 28 % of a step of this
+// model (perf, 2026-12-20). fullcar_mj never reads mjData.timer; it stays zero.
+mjtNum fullcar_no_timer(void) { return 0; }
