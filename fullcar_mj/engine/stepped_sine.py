@@ -1,12 +1,12 @@
 """The stepped-sine engine (Fig. 3): f swept up and down, state and road phase carried across steps.
 
-The up and the down sweep run concurrently, as two simulations of one mujoco.batch. Each sweep
-carries its state from step to step, and the road phase is continuous across the frequency steps:
+The up and the down sweep run concurrently, each a simulation of its own on its own thread. Each
+sweep carries its state from step to step, and the road phase is continuous across the frequency steps:
 every dwell restarts MuJoCo's clock at t = 0 with the road phase psi0 set to the phase the road had
 reached at the end of the previous dwell (docs/sweep.md). Per dwell and coordinate: the amplitude
 max|x| over the second half of the dwell, min and max, the spread and the period of the
 stroboscopic points (t = k/f) of the second half. `Checkpoint` is what a run needs to continue bit
-for bit: every finished dwell, the batch's state rows and the road phases at the last boundary.
+for bit: every finished dwell, the two simulations' states and the road phases at the last boundary.
 """
 
 from __future__ import annotations
@@ -14,6 +14,7 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import math
+import threading
 from pathlib import Path
 from typing import Callable
 
@@ -358,89 +359,118 @@ class _Dwell:
         self.steps, self.reported, self.feats, self.pending, self.settled = 0, 0, DwellFeatures(), [], None
 
 
+class _Lane:
+    """One direction's simulation: a batch of one (its own model copy, stepped on its own thread),
+    the model fields a dwell sets (expanded: f, psi0 and the timestep) and its state views."""
+
+    def __init__(self, m: mujoco.MjModel):
+        self.b = mujoco.batch.Batch(m, 1, 1)
+        self.numeric, self.timestep = self.b.expand("numeric_data"), self.b.expand("opt.timestep")
+        self.b.reset()
+        self.time, self.qpos, self.qvel = self.b.bind("time"), self.b.bind("qpos"), self.b.bind("qvel")
+
+
 def run_sweep(settings: SweepSettings, *, threads: int = 2, resume: Checkpoint | None = None,
               checkpoint: Callable[[Checkpoint], None] | None = None,
               checkpoint_every: int = 10, stop_after: int | None = None,
               progress: Callable[[int], None] | None = None) -> Checkpoint:
-    """Run (or continue) the up and down sweeps as two simulations of one mujoco.batch.
+    """Run (or continue) the up and down sweeps, each a simulation of its own stepped on its own
+    thread (threads = 1: one after the other, in this thread).
 
-    The directions are independent: each starts its next dwell as soon as it has finished one (a
-    dwell that stops early does not wait for the other direction), and whatever is in a dwell is
-    stepped in the same batch call. A direction's results depend on its own dwells only: its
-    block boundaries and the points its settle watch sees are counted from its own dwell starts,
-    so a resumed or a one-thread run is bit-identical.
+    The directions are independent: each starts its next dwell as soon as it has finished one, and
+    its early-exit checks run on its own thread while the other direction goes on stepping. A
+    direction's results depend on its own dwells only, so a resumed or a one-thread run is
+    bit-identical.
 
     resume: a Checkpoint to continue from. checkpoint(ck) is called each time `checkpoint_every`
-    more dwells are finished in both directions, and before returning or raising (also on
+    more dwells are finished (both directions counted), and before returning or raising (also on
     KeyboardInterrupt), with every direction's last finished dwell boundary. stop_after: each
     direction stops after that many recorded dwells, then StopSweep is raised. progress(k) gets
     the number of simulation steps just done (a skipped remainder counts as done). Returns the
     final Checkpoint (its .result is the sweep).
     """
     s = settings
-    m = base_model(s.model, visual=False)
     road0 = s.road.replace(f=float(s.frequencies[0]))
-    for name, value in model_fields(m, s.params, road0, s.kinematics, float(s.timesteps(s.fmin))).items():
-        set_field(m, name, value)
-    mujoco.mj_setConst(m, mujoco.MjData(m))
-    b = mujoco.batch.Batch(m, 2, 1 if threads == 1 else 2)  # two simulations: at most two threads
-    numeric = b.expand("numeric_data")
-    timestep = b.expand("opt.timestep")
+
+    def model() -> mujoco.MjModel:
+        m = base_model(s.model, visual=False)
+        for name, value in model_fields(m, s.params, road0, s.kinematics, float(s.timesteps(s.fmin))).items():
+            set_field(m, name, value)
+        mujoco.mj_setConst(m, mujoco.MjData(m))
+        return m
+
+    m = model()
+    lanes = [_Lane(m), _Lane(model())]
     slot_f, slot_psi0 = numeric_address(m, "f"), numeric_address(m, "psi0")
-    b.reset()
+    nstate = lanes[0].b.state.shape[1]
     if resume is None:
-        b.bind("qpos")[:] = qpos_from_public(np.zeros(7))
-        b.bind("qvel")[:] = 0.0
-        b.bind("time")[:] = 0.0
-        ck = Checkpoint(SweepResult.empty(s), b.state.copy(), np.full(2, s.road.psi0), np.zeros(2, np.int64))
+        for lane in lanes:
+            lane.qpos[:] = qpos_from_public(np.zeros(7))
+            lane.qvel[:] = 0.0
+            lane.time[:] = 0.0
+        ck = Checkpoint(SweepResult.empty(s), np.concatenate([lane.b.state for lane in lanes]),
+                        np.full(2, s.road.psi0), np.zeros(2, np.int64))
     else:
         ck = resume
-        if ck.state.shape != b.state.shape:
-            raise ParameterError("checkpoint", "state", f"a state of shape {b.state.shape}",
+        if ck.state.shape != (2, nstate):
+            raise ParameterError("checkpoint", "state", f"a state of shape {(2, nstate)}",
                                  f"the checkpoint holds {ck.state.shape}")
-        b.state[:] = ck.state
+        for d, lane in enumerate(lanes):
+            lane.b.state[0] = ck.state[d]
     res = ck.result
     n, N, first = res.n, s.nstep, s.nstep - s.half
     total = s.settle + n  # dwells per direction, the settling ones first
     limit = total if stop_after is None else min(total, s.settle + stop_after)
-    time_, qpos_, qvel_ = b.bind("time"), b.bind("qpos"), b.bind("qvel")
     # every direction's last finished dwell boundary as one tuple (state row, road phase, dwells
-    # finished), replaced in a single assignment, so that an interrupt at any instant checkpoints
+    # finished), replaced in a single assignment, so that a checkpoint at any instant holds
     # consistent boundaries; result rows past them are simply recomputed on resuming
     bound = [(ck.state[d].copy(), float(ck.psi[d]), int(ck.progress[d])) for d in range(2)]
+    lock = threading.Lock()   # the checkpoint and the progress callback, shared by the directions
+    halt = threading.Event()  # set on an interrupt or on a failure of either direction
 
     def done_both() -> int:
         return max(0, min(bd[2] for bd in bound) - s.settle)
 
-    last_saved = done_both()
+    def finished() -> int:
+        return sum(bd[2] for bd in bound)
+
+    last_saved = finished()
 
     def save():
         nonlocal last_saved
-        ck.state = np.stack([bd[0] for bd in bound])
-        ck.psi = np.array([bd[1] for bd in bound])
-        ck.progress = np.array([bd[2] for bd in bound], np.int64)
-        res.done = done_both()
-        if checkpoint is not None:
-            checkpoint(ck)
-        last_saved = res.done
+        with lock:
+            bounds = list(bound)
+            ck.state = np.stack([bd[0] for bd in bounds])
+            ck.psi = np.array([bd[1] for bd in bounds])
+            ck.progress = np.array([bd[2] for bd in bounds], np.int64)
+            res.done = max(0, min(bd[2] for bd in bounds) - s.settle)
+            if checkpoint is not None:
+                checkpoint(ck)
+            last_saved = sum(bd[2] for bd in bounds)
+
+    def report(k: int) -> None:
+        if progress is not None:
+            with lock:
+                progress(k)
 
     def start(d: int) -> _Dwell:
         """Direction d's next dwell from t = 0 with the road phase its last one reached."""
         p, psi = bound[d][2], bound[d][1]
+        lane = lanes[d]
         # None: a settling dwell, unrecorded, at the sweep's first f (from rest: the recorded sweep
         # starts on the settled response, as the paper's down sweep starts from its up sweep's end)
         row = p - s.settle if p >= s.settle else None
         col = 0 if row is None else row
         f, dt = float(res.f[d, col]), float(res.dt[d, col])
-        numeric[d, slot_f], numeric[d, slot_psi0], timestep[d] = f, psi, dt
-        b.set_const(ids=[d])
-        time_[d] = 0.0
+        lane.numeric[0, slot_f], lane.numeric[0, slot_psi0], lane.timestep[0] = f, psi, dt
+        lane.b.set_const(ids=[0])
+        lane.time[0] = 0.0
         nper = int(s.steps_per_period(f))
         watch = SettleWatch([s.params], [s.road.replace(f=f, psi0=psi)], kinematics=s.kinematics,
-                            steps_per_period=nper, threads=threads, model_path=s.model, max_period=MAX_PERIOD,
+                            steps_per_period=nper, threads=1, model_path=s.model, max_period=MAX_PERIOD,
                             rtol=EARLY_EXIT_RTOL, backoff=True) if s.early_exit else None
         block = min(RECORD_BLOCK, nper * SETTLE_BLOCK_PERIODS) if s.early_exit else RECORD_BLOCK
-        return _Dwell(d, row, f, dt, nper, psi, min(block, N), watch, warning_counts(b))
+        return _Dwell(d, row, f, dt, nper, psi, min(block, N), watch, warning_counts(lane.b))
 
     def fail(w: _Dwell):
         values = describe(s.params, s.road, direction=DIRECTIONS[w.d], f=w.f)
@@ -464,8 +494,7 @@ def run_sweep(settings: SweepSettings, *, threads: int = 2, resume: Checkpoint |
             w.pending.append(np.concatenate([q[strobe], public_from_qpos(qvel[strobe])], axis=1))
         if w.steps < w.block_end:
             return
-        if progress is not None:
-            progress(w.steps - w.reported)
+        report(w.steps - w.reported)
         w.reported = w.steps
         # the watch looks at the end of a block that ends on a strobe instant (a block is whole
         # periods unless a period is longer than RECORD_BLOCK; the points wait for such an end)
@@ -493,29 +522,28 @@ def run_sweep(settings: SweepSettings, *, threads: int = 2, resume: Checkpoint |
     def finish(w: _Dwell) -> None:
         """Complete w's dwell (with early exit: one turn of its orbit plus the remainder that brings
         it to the dwell's end phase, stepped from the orbit's state), record it, move its boundary."""
-        d, expect = w.d, N * w.dt
+        d, expect, lane = w.d, N * w.dt, lanes[w.d]
         if w.settled is not None:
             stop, st = w.settled
             turn, rest = st.period * w.nper, N - stop
             L = min(rest, turn + rest % turn)  # the state L steps after the stop is the state at the end
             x = st.orbit[0]
-            qpos_[d], qvel_[d], time_[d] = qpos_from_public(x[:7]), qpos_from_public(x[7:]), stop * w.dt
-            q = public_from_qpos(b.rollout(L, record=("qpos",), ids=[d])["qpos"][0])
+            lane.qpos[0], lane.qvel[0], lane.time[0] = qpos_from_public(x[:7]), qpos_from_public(x[7:]), stop * w.dt
+            q = public_from_qpos(lane.b.rollout(L, record=("qpos",))["qpos"][0])
             if not np.all(np.isfinite(q)):
                 fail(w)
             expect = (stop + L) * w.dt
-            if progress is not None:
-                progress(rest)
+            report(rest)
             if w.row is not None:
                 # offsets o = 1 .. rest after the stop in the second half; with L < rest the orbit's
                 # state at o is record row (o - 1) mod turn
                 o = np.arange(max(1, first - stop + 1), rest + 1)
                 rows = (o - 1) % turn if L < rest else o - 1
                 w.feats.add(q[rows], np.flatnonzero((stop + o) % w.nper == 0))
-        if diverged(b, w.before, [d], t_end=np.array([expect]), timestep=np.array([w.dt]))[0]:
+        if diverged(lane.b, w.before, [0], t_end=np.array([expect]), timestep=np.array([w.dt]))[0]:
             fail(w)
         # MuJoCo's clock; a direction that stopped early ends its dwell at N steps all the same
-        t_end = float(time_[d]) if w.settled is None else N * w.dt
+        t_end = float(lane.time[0]) if w.settled is None else N * w.dt
         k = w.row
         if k is not None:
             res.amp[d, k], res.xmin[d, k], res.xmax[d, k], res.spread[d, k], res.period[d, k] = w.feats.result()
@@ -523,23 +551,51 @@ def run_sweep(settings: SweepSettings, *, threads: int = 2, resume: Checkpoint |
             res.stopped[d, k] = w.settled[0] if w.settled is not None else N
         # the phase the road reached, as the callback computes it: omega t + psi0
         psi = math.fmod(2 * math.pi * w.f * t_end + w.psi0, 2 * math.pi)
-        bound[d] = (b.state[d].copy(), psi, bound[d][2] + 1)
+        bound[d] = (lane.b.state[0].copy(), psi, bound[d][2] + 1)
+
+    def sweep(d: int) -> None:
+        """Direction d's dwells, each in blocks (take), from its boundary to the limit or a halt."""
+        lane = lanes[d]
+        w = start(d) if bound[d][2] < limit else None
+        while w is not None and not halt.is_set():
+            rec = lane.b.rollout(w.block_end - w.steps, record=("qpos", "qvel"))
+            take(w, rec["qpos"][0], rec["qvel"][0])
+            if w.settled is None and w.steps < N:
+                continue
+            finish(w)
+            w = start(d) if bound[d][2] < limit else None
+            if finished() - last_saved >= 2 * checkpoint_every and done_both() < n:
+                save()
+
+    failures = []
+
+    def guarded(d: int) -> None:
+        try:
+            sweep(d)
+        except BaseException as e:  # DivergenceError: the other direction stops at its next block
+            failures.append(e)
+            halt.set()
 
     try:
         with callback.installed():
-            dwells = [start(d) if bound[d][2] < limit else None for d in range(2)]
-            while any(w is not None for w in dwells):
-                act = [w for w in dwells if w is not None]
-                steps = min(w.block_end - w.steps for w in act)
-                rec = b.rollout(steps, record=("qpos", "qvel"), ids=[w.d for w in act])
-                for r, w in enumerate(act):
-                    take(w, rec["qpos"][r], rec["qvel"][r])
-                    if w.settled is None and w.steps < N:
-                        continue
-                    finish(w)
-                    dwells[w.d] = start(w.d) if bound[w.d][2] < limit else None
-                if done_both() - last_saved >= checkpoint_every and done_both() < n:
-                    save()
+            if threads == 1:
+                for d in range(2):
+                    sweep(d)
+            else:
+                workers = [threading.Thread(target=guarded, args=(d,), name=f"sweep-{DIRECTIONS[d]}", daemon=True)
+                           for d in range(2)]
+                for t in workers:
+                    t.start()
+                try:
+                    for t in workers:
+                        while t.is_alive():
+                            t.join(0.2)  # a timeout, so that the main thread sees KeyboardInterrupt
+                finally:
+                    halt.set()
+                    for t in workers:
+                        t.join()
+                if failures:
+                    raise failures[0]
             if limit < total:
                 raise StopSweep(f"stopped after {limit - s.settle} dwells")
     except BaseException:  # StopSweep, KeyboardInterrupt, DivergenceError: keep the finished dwells
