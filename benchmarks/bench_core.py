@@ -5,6 +5,8 @@
 
 Single-simulation rates use mujoco.mj_step(m, d, nstep) (the loop runs in C) on one thread; the
 pure-Python callback is the same force law in scalar Python (checked against the C callback first).
+Every rate is with MuJoCo's stage timer off (engine.callback.NO_TIMER, as the jobs step), and one
+with the Python bindings' default timer, which reads the clock 100 times an RK4 step.
 """
 
 from __future__ import annotations
@@ -58,16 +60,28 @@ def python_passive(p: fc.Params, road: fc.Road):
     return cb
 
 
-def rate(m, nstep, cb=None, repeat=3) -> float:
+@contextlib.contextmanager
+def stage_timer(timer):
+    """mjcb_time for the block: callback.NO_TIMER as in production, or None for the bindings'
+    default that reads the clock (the bindings' default is back afterwards)."""
+    mujoco.set_mjcb_time(timer)
+    try:
+        yield
+    finally:
+        mujoco.set_mjcb_time(None)
+
+
+def rate(m, nstep, cb=None, repeat=3, timer=callback.NO_TIMER) -> float:
     """Best of `repeat` single-thread steps/s, stepping from rest in C (mj_step with nstep)."""
     best = 0.0
     for _ in range(repeat):
         d = mujoco.MjData(m)
         mujoco.set_mjcb_passive(cb)
         try:
-            t0 = time.perf_counter()
-            mujoco.mj_step(m, d, nstep=nstep)
-            best = max(best, nstep / (time.perf_counter() - t0))
+            with stage_timer(timer):
+                t0 = time.perf_counter()
+                mujoco.mj_step(m, d, nstep=nstep)
+                best = max(best, nstep / (time.perf_counter() - t0))
         finally:
             mujoco.set_mjcb_passive(None)
     return best
@@ -96,7 +110,7 @@ def check_python_callback(m, cb) -> float:
 def batch_rate(m, nsim, nthread, nstep, with_callback=True) -> float:
     b = mujoco.batch.Batch(m, nsim, nthread)
     b.reset()
-    with callback.installed() if with_callback else contextlib.nullcontext():
+    with callback.installed() if with_callback else stage_timer(callback.NO_TIMER):
         b.step(nstep=64)
         t0 = time.perf_counter()
         b.step(nstep=nstep)
@@ -115,11 +129,12 @@ def main() -> None:
     cb = python_passive(p, road)
     err = check_python_callback(m, cb)
     # interleaved best-of-5, so that a slow spell of the machine hits every variant alike
-    variants = {"none": (None, 40_000), "C": (callback.PASSIVE, 40_000), "python": (cb, 8_000)}
+    variants = {"none": (None, 40_000, callback.NO_TIMER), "C": (callback.PASSIVE, 40_000, callback.NO_TIMER),
+                "python": (cb, 8_000, callback.NO_TIMER), "C, clock": (callback.PASSIVE, 40_000, None)}
     best = {k: 0.0 for k in variants}
     for _ in range(5):
-        for k, (fn, nstep) in variants.items():
-            best[k] = max(best[k], rate(m, nstep, fn, repeat=1))
+        for k, (fn, nstep, timer) in variants.items():
+            best[k] = max(best[k], rate(m, nstep, fn, repeat=1, timer=timer))
     r_none, r_c, r_py = best["none"], best["C"], best["python"]
     cost_c, cost_py = 1 / r_c - 1 / r_none, 1 / r_py - 1 / r_none  # seconds per step spent in callbacks
     print("single simulation, one thread (mj_step loop in C), best of 5 interleaved runs:")
@@ -129,6 +144,8 @@ def main() -> None:
           f"(same forces to {err:.0e})")
     print(f"  time in the callback per step: C {cost_c * 1e9:6.0f} ns, Python {cost_py * 1e9:6.0f} ns "
           f"({cost_py / max(cost_c, 1e-12):.0f}x)")
+    print(f"  C callback, the bindings' clock as mjcb_time {best['C, clock'] / 1e3:8.1f} k steps/s: switching the "
+          f"stage timer off (as every job does) is {r_c / best['C, clock']:4.2f}x faster")
 
     c = ode.constants(p)
     t0 = time.perf_counter()
