@@ -1,9 +1,9 @@
 """The stepped-sine engine (Fig. 3): f swept up and down, state and road phase carried across steps.
 
 The up and the down sweep run concurrently, each a simulation of its own on its own thread. Each
-sweep carries its state from step to step, and the road phase is continuous across the frequency steps:
-every dwell restarts MuJoCo's clock at t = 0 with the road phase psi0 set to the phase the road had
-reached at the end of the previous dwell (docs/sweep.md). Per dwell and coordinate: the amplitude
+sweep carries its state from step to step, and the road phase is continuous across the frequency
+steps: every dwell restarts MuJoCo's clock at t = 0 with the road phase psi0 set to the phase the
+road had reached at the end of the previous dwell (docs/sweep.md). Per dwell and coordinate: the amplitude
 max|x| over the second half of the dwell, min and max, the spread and the period of the
 stroboscopic points (t = k/f) of the second half. `Checkpoint` is what a run needs to continue bit
 for bit: every finished dwell, the two simulations' states and the road phases at the last boundary.
