@@ -247,10 +247,12 @@ def _arrays(path):
 def test_ctrl_c_in_the_settling_dwells_resumes_bit_for_bit(tmp_path, monkeypatch):
     out = tmp_path / "run"
     with monkeypatch.context() as mp:
-        mp.setattr(cli, "progress", Interrupt(2 * 3200 + 1))  # into the second settling dwell of 3200 steps
-        assert cli.run(sweep.main, GRID + ["--out", str(out)]) == 130
+        # one thread (the up sweep first), so that the Ctrl-C lands at a known point: into the up
+        # sweep's second settling dwell of 3200 steps
+        mp.setattr(cli, "progress", Interrupt(3200 + 1))
+        assert cli.run(sweep.main, GRID + ["--threads", "1", "--out", str(out)]) == 130
     with np.load(out / stepped_sine.CHECKPOINT_FILE) as z:
-        assert int(z["done"]) == 0 and z["progress"].tolist() == [1, 1]
+        assert int(z["done"]) == 0 and z["progress"].tolist() == [1, 0]
     assert cli.run(sweep.main, GRID + ["--out", str(out), "--resume"]) == 0
     assert cli.run(sweep.main, GRID + ["--out", str(tmp_path / "ref")]) == 0
     a, b = _arrays(out / "sweep.npz"), _arrays(tmp_path / "ref" / "sweep.npz")

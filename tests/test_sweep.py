@@ -102,13 +102,16 @@ def test_ctrl_c_keeps_finished_dwells_and_resume_continues_exactly(tmp_path, mon
     grid = ["--fmin", "5.1", "--fmax", "5.3", "--df", "0.05", "--dwell", "1.5", "--checkpoint-every", "10"]
     out = tmp_path / "run"
     with monkeypatch.context() as mp:
-        # the settling dwell and 2 dwells of 1500 steps each way, then into the third
-        mp.setattr(cli, "progress", Interrupt(3 * 2 * 1500 + 1))
-        assert run_cli(grid + ["--out", str(out)]) == 130
+        # one thread (the up sweep, then the down sweep), so that the Ctrl-C lands at a known point:
+        # the whole up sweep (the settling dwell and 5 dwells of 1500 steps), the down sweep's
+        # settling dwell and 2 of its dwells, then into the third
+        mp.setattr(cli, "progress", Interrupt(6 * 1500 + 3 * 1500 + 1))
+        assert run_cli(grid + ["--threads", "1", "--out", str(out)]) == 130
     ck = load(out / stepped_sine.CHECKPOINT_FILE)
-    assert int(ck["done"]) == 2
+    assert int(ck["done"]) == 2 and ck["progress"].tolist() == [6, 3]
     partial = load(out / "sweep.npz")
-    assert np.isfinite(partial["amp"][:, :2]).all() and np.isnan(partial["amp"][:, 2:]).all()
+    assert np.isfinite(partial["amp"][0]).all() and np.isfinite(partial["amp"][1, :2]).all()
+    assert np.isnan(partial["amp"][1, 2:]).all()
     assert run_cli(grid + ["--out", str(out), "--resume"]) == 0
     assert run_cli(grid + ["--out", str(tmp_path / "ref")]) == 0
     a, b = _arrays(out / "sweep.npz"), _arrays(tmp_path / "ref" / "sweep.npz")
@@ -118,19 +121,33 @@ def test_ctrl_c_keeps_finished_dwells_and_resume_continues_exactly(tmp_path, mon
 
 def test_the_directions_run_independently_and_resume_bit_for_bit_from_uneven_progress():
     # 4.800-4.805 Hz, 50 s dwells, near the up sweep's jump at 4.82 Hz: both sweeps' dwells at
-    # 4.801 (up) and 4.804 Hz (down) settle early, the down sweep's much sooner, so it starts its
-    # next dwell ~12000 steps ahead of the up sweep; a Ctrl-C then finds it a dwell ahead
+    # 4.801 (up) and 4.804 Hz (down) settle early, the down sweep's much sooner, so (on a thread
+    # of its own) it starts its next dwell ~12000 steps ahead of the up sweep
     s = stepped_sine.SweepSettings(fmin=4.8, fmax=4.805, df=0.001, dwell=50.0, dt=1e-3)
     ref = stepped_sine.run_sweep(s).result
     assert ref.stopped[0, 1] > ref.stopped[1, 1] + 10_000 and ref.stopped[0, 2] == ref.stopped[1, 2] == s.nstep
     saved = []
     with pytest.raises(KeyboardInterrupt):
-        # steps reported (a skipped remainder counts): the settling dwell and one dwell of both
-        # sweeps are 200000; the down sweep's third dwell starts at about 290000
-        stepped_sine.run_sweep(s, progress=Interrupt(300_000).update, checkpoint=saved.append)
+        # one thread runs the up sweep, then the down sweep, so the Ctrl-C lands at a known point:
+        # steps reported (a skipped remainder counts) are 50000 a dwell, and at 170000 the up
+        # sweep is in its third recorded dwell while the down sweep has not started
+        stepped_sine.run_sweep(s, threads=1, progress=Interrupt(170_000).update, checkpoint=saved.append)
     ck = saved[-1]
-    assert ck.progress.tolist() == [1 + 1, 1 + 2] and ck.result.done == 1  # the settling dwell + 1 and + 2
-    resumed = stepped_sine.run_sweep(s, resume=ck, threads=1).result
+    assert ck.progress.tolist() == [1 + 2, 0] and ck.result.done == 0  # the settling dwell + 2, and none
+    resumed = stepped_sine.run_sweep(s, resume=ck).result  # both directions on their own threads again
+    for k, v in ref.arrays().items():
+        np.testing.assert_array_equal(getattr(resumed, k), v, err_msg=k)
+    # on two threads the point a Ctrl-C lands on depends on the threads' pace; wherever it is, the
+    # checkpoint holds whole dwells of each direction and the resumed run is the same bit for bit
+    saved = []
+    with pytest.raises(KeyboardInterrupt):
+        stepped_sine.run_sweep(s, progress=Interrupt(170_000).update, checkpoint=saved.append)
+    ck = saved[-1]
+    assert 1 <= ck.progress.sum() <= 170_000 // s.nstep and ck.result.done == max(0, ck.progress.min() - s.settle)
+    for d in range(2):
+        rows = max(0, ck.progress[d] - s.settle)
+        assert np.isfinite(ck.result.amp[d, :rows]).all() and np.isnan(ck.result.amp[d, rows:]).all()
+    resumed = stepped_sine.run_sweep(s, resume=ck).result
     for k, v in ref.arrays().items():
         np.testing.assert_array_equal(getattr(resumed, k), v, err_msg=k)
 
