@@ -22,6 +22,7 @@ import argparse
 import os
 import sys
 import tempfile
+import threading
 import time
 from pathlib import Path
 
@@ -44,6 +45,12 @@ class StepCount:
     takes CPU time from it can run 2 x slower for minutes)."""
 
     steps = 0
+    _lock = threading.Lock()  # the sweep's two directions call batches from two threads
+
+    @classmethod
+    def add(cls, n: int) -> None:
+        with cls._lock:
+            cls.steps += n
 
     @classmethod
     def install(cls) -> None:
@@ -51,11 +58,11 @@ class StepCount:
         step, rollout = Batch.step, Batch.rollout
 
         def counted_step(self, ids=None, nstep=1, *a, **k):
-            cls.steps += nstep * (self.nsim if ids is None else len(ids))
+            cls.add(nstep * (self.nsim if ids is None else len(ids)))
             return step(self, ids, nstep, *a, **k)
 
         def counted_rollout(self, nstep, *a, ids=None, **k):
-            cls.steps += nstep * (self.nsim if ids is None else len(ids))
+            cls.add(nstep * (self.nsim if ids is None else len(ids)))
             return rollout(self, nstep, *a, ids=ids, **k)
 
         Batch.step, Batch.rollout = counted_step, counted_rollout
