@@ -428,11 +428,11 @@ def run_sweep(settings: SweepSettings, *, threads: int = 2, resume: Checkpoint |
     lock = threading.Lock()   # the checkpoint and the progress callback, shared by the directions
     halt = threading.Event()  # set on an interrupt or on a failure of either direction
 
-    def done_both() -> int:
-        return max(0, min(bd[2] for bd in bound) - s.settle)
+    def done_both(bounds=bound) -> int:
+        return max(0, min(bd[2] for bd in bounds) - s.settle)
 
-    def finished() -> int:
-        return sum(bd[2] for bd in bound)
+    def finished(bounds=bound) -> int:
+        return sum(bd[2] for bd in bounds)
 
     last_saved = finished()
 
@@ -443,10 +443,10 @@ def run_sweep(settings: SweepSettings, *, threads: int = 2, resume: Checkpoint |
             ck.state = np.stack([bd[0] for bd in bounds])
             ck.psi = np.array([bd[1] for bd in bounds])
             ck.progress = np.array([bd[2] for bd in bounds], np.int64)
-            res.done = max(0, min(bd[2] for bd in bounds) - s.settle)
+            res.done = done_both(bounds)
             if checkpoint is not None:
                 checkpoint(ck)
-            last_saved = sum(bd[2] for bd in bounds)
+            last_saved = finished(bounds)
 
     def report(k: int) -> None:
         if progress is not None:
