@@ -3,7 +3,7 @@
     rec = load_trajectory("run.rrd")
     rec.t (N,), rec.q (N, 7), rec.qdot (N, 7), rec.road (N, 4), rec.meta (dict)
 
-This module defines the recording format that fullcar_mj.jobs.rerun_log writes: the marker, the
+This module defines the recording format that fullcar_mj.shell.rerun_log writes: the marker, the
 property and the entity paths. The exact state lives in float64 scalar columns (docs/recording.md):
 /state/t, /state/q/<coord>, /state/qdot/<coord>, /state/road/<corner>, aligned by the ``sample``
 sequence timeline; the coordinate names come from the recording itself (its metadata's

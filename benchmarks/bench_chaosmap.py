@@ -4,11 +4,11 @@ in-process mujoco.batch, and 2 workers against 1, measured in one run and printe
     python benchmarks/bench_chaosmap.py                       # 12 x 4 points, tiles of 4 (a few s each)
     python benchmarks/bench_chaosmap.py --nx 24 --ny 4 --tile-points 8
 
-1. in process: jobs.scan.label_runs on every point at once, one batch on --threads threads (what a
+1. in process: studies.scan.label_runs on every point at once, one batch on --threads threads (what a
    single big bifurcate --lyapunov would do);
-2. the map's tiles (jobs.scan.map_tile, tiles of --tile-points points, one thread each) through
-   jobs.runner on a LocalCluster of 2 worker processes, each finished tile written to a map.zarr
-   (jobs.scan.MapStore) as the job does; the cluster's start (and each worker's first, tiny run,
+2. the map's tiles (studies.scan.map_tile, tiles of --tile-points points, one thread each) through
+   shell.runner on a LocalCluster of 2 worker processes, each finished tile written to a map.zarr
+   (studies.scan.MapStore) as the job does; the cluster's start (and each worker's first, tiny run,
    which loads the model, the callback and scipy: once per process) is timed apart;
 3. the same on a LocalCluster of 1 worker.
 Targets (issue): cluster overhead <= 10 % (2 / 1 >= 0.9 in points per second), 2 workers >= 1.7 x 1.
@@ -29,7 +29,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import numpy as np  # noqa: E402
 
 import fullcar_mj as fc  # noqa: E402
-from fullcar_mj.jobs import runner, scan  # noqa: E402
+from fullcar_mj.shell import runner
+from fullcar_mj.studies import scan
 
 
 def _cpu(pids) -> float:

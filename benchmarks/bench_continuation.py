@@ -1,4 +1,4 @@
-"""Speed of the continuation of periodic orbits (jobs.orbits on engine.ParameterTangent), printed.
+"""Speed of the continuation of periodic orbits (studies.orbits on engine.ParameterTangent), printed.
 
     python benchmarks/bench_continuation.py               # alpha 0-360 deg branch, all cores
     python benchmarks/bench_continuation.py --f-branch    # also f 2.5-6 Hz at alpha = 58 deg (minutes)
@@ -23,7 +23,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import numpy as np  # noqa: E402
 
 from fullcar_mj.engine import ParameterTangent  # noqa: E402
-from fullcar_mj.jobs import orbits  # noqa: E402
+from fullcar_mj.studies import orbits
 from fullcar_mj.model import Params, Road  # noqa: E402
 
 

@@ -34,7 +34,7 @@ import numpy as np  # noqa: E402
 
 from fullcar_mj import bifurcate  # noqa: E402
 from fullcar_mj.engine.stepped_sine import SweepSettings, frequency_grid, run_sweep  # noqa: E402
-from fullcar_mj.jobs import paper  # noqa: E402
+from fullcar_mj.reproduction import paper
 
 SLICE_FREQUENCIES = (0.3, 1.5, 3.0, 4.5, 6.0, 8.0, 9.8)
 

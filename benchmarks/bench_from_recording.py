@@ -7,7 +7,7 @@ At alpha = 58 deg (the paper's chaotic case, 128 RK4 steps a period), in one run
 * Fig. 6: `--points` strobe points after `--transient` periods. Recorded once with
   ``python -m fullcar_mj.replay --rrd fig6.rrd --periods N --record-every 128``; then timed:
   simulating again (fullcar_mj.poincare.stroboscopic_points, what ``poincare`` runs) against
-  reading the recording and taking its points (jobs.recorded.open_source + strobe_points, what
+  reading the recording and taking its points (shell.recorded.open_source + strobe_points, what
   ``poincare --from`` runs).
 * The 7 Wolf exponents over t = 200..500 s. Recorded once with ``replay --duration 500
   --record-every 8``; timed: simulating again at every 8th step + wolf_per_coordinate (what
@@ -30,8 +30,8 @@ import numpy as np
 
 import fullcar_mj as fc
 from fullcar_mj import poincare, replay
-from fullcar_mj.jobs import cli, recorded
-from fullcar_mj.jobs.exponents import WOLF_EVERY, wolf_per_coordinate
+from fullcar_mj.shell import cli, recorded
+from fullcar_mj.studies.exponents import WOLF_EVERY, wolf_per_coordinate
 
 
 def timed(fn):

@@ -1,4 +1,4 @@
-"""Wall time of the Lyapunov jobs (fullcar_mj.jobs.exponents), printed.
+"""Wall time of the Lyapunov jobs (fullcar_mj.studies.exponents), printed.
 
     python benchmarks/bench_lyapunov.py              # both benchmarks, all cores
     python benchmarks/bench_lyapunov.py --threads 2 --values 36   # a shorter scan
@@ -27,7 +27,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import numpy as np  # noqa: E402
 
 import fullcar_mj as fc  # noqa: E402
-from fullcar_mj.jobs import exponents as lyap  # noqa: E402
+from fullcar_mj.studies import exponents as lyap
 
 
 def main() -> int:

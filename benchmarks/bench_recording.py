@@ -3,7 +3,7 @@
     python benchmarks/bench_recording.py [--periods 10000] [--record-every 1] [--out DIR]
 
 Simulates `periods` forcing periods at the Fig. 6 setting (alpha = 58 deg, 128 RK4 steps/period),
-then logs the trajectory (exact state + 3-D scene, fullcar_mj.jobs.rerun_log.log_trajectory) and its
+then logs the trajectory (exact state + 3-D scene, fullcar_mj.shell.rerun_log.log_trajectory) and its
 stroboscopic points into an .rrd, and prints simulate time, log+save time, their ratio, file size
 and the time to read the exact state back (analysis.recording.load_trajectory).
 """
@@ -19,7 +19,7 @@ from pathlib import Path
 import fullcar_mj as fc
 from analysis.sections import arrays, stroboscopic
 from analysis.recording import load_trajectory
-from fullcar_mj.jobs import rerun_log as recording
+from fullcar_mj.shell import rerun_log as recording
 
 
 def main() -> None:

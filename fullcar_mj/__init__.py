@@ -7,7 +7,7 @@ State order: COORDINATES. docs/architecture.md maps the packages.
 
 from .engine import (PeriodMap, StrobeResult, Trajectory, linearize, natural_frequencies, period_map, simulate,
                      strobe, tangent_map)
-from .jobs.exponents import label_values, lambda1, lambda1_many, spectrum
+from .studies.exponents import label_values, lambda1, lambda1_many, spectrum
 from .model import (COORDINATES, CORNERS, MODEL_PATH, SCENE_PATH, DivergenceError, ParameterError, Params, Road,
                     build_model)
 

@@ -7,7 +7,7 @@ Defaults reproduce Fig. 4: f = 3.2 Hz, A = 0.06 m, beta = 9 deg, zero initial st
 vehicle parameter can be scanned. Runs go in blocks through one mujoco.batch on all cores; the
 outputs are rewritten (atomically) after every block, so an interrupted run keeps what it finished.
 --follow up|down|both carries the end state of each value into the next instead (hysteresis,
-coexisting attractors); --scheduler runs the blocks on a Dask cluster (jobs.runner).
+coexisting attractors); --scheduler runs the blocks on a Dask cluster (shell.runner).
 """
 
 from __future__ import annotations
@@ -20,7 +20,8 @@ from pathlib import Path
 import numpy as np
 
 from .engine import strobe
-from .jobs import cli, figures, output, rerun_log, runner, scan
+from .shell import cli, figures, output, rerun_log, runner
+from .studies import scan
 from .engine import settle
 from .model import COORDINATES, PARAM_UNITS, UNITS, ParameterError, timestep_for
 
@@ -132,7 +133,7 @@ def main(argv: list[str] | None = None) -> int:
         chained = branch is not None
         block = (max(16, math.ceil(n / 4)) if run.in_process else
                  n if chained else max(1, math.ceil(n / (4 * run.parallelism))))
-        bounds = {f"bifurcate-{scan.fingerprint(dict(base_meta, s=dataclasses.asdict(s)))[:16]}-{lo}": (lo, min(n, lo + block))
+        bounds = {f"bifurcate-{output.fingerprint(dict(base_meta, s=dataclasses.asdict(s)))[:16]}-{lo}": (lo, min(n, lo + block))
                   for lo in range(0, n, block)}
         unit = s.cost(block if chained else 1)
         bar = cli.progress(len(bounds) * unit if run.in_process else n, f"bifurcate {args.param}", "period" if

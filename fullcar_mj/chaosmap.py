@@ -4,7 +4,7 @@
     python -m fullcar_mj.chaosmap --x alpha=0:350:36 --y A=0.02:0.1:9  # any two road or vehicle parameters
     python -m fullcar_mj.chaosmap --x A=0.02,0.04,0.06 --y f=3:4:11 --scheduler tcp://HOST:8786
 
-Every grid point is labelled exactly as `bifurcate --lyapunov` labels a value (jobs.scan.label_runs):
+Every grid point is labelled exactly as `bifurcate --lyapunov` labels a value (studies.scan.label_runs):
 --periods forcing periods from rest at t = 0 (Fig. 4; or, with --follow, from the end state of
 its neighbour along --follow-axis), the last --keep strobe points, lambda1 from the Floquet
 multipliers of a run that stopped on a stable orbit or else Benettin continued from its end state,
@@ -26,8 +26,10 @@ from pathlib import Path
 import numpy as np
 
 from .engine import settle
-from .jobs import cli, figures, output, rerun_log, runner, scan
-from .model import COORDINATES, PARAM_UNITS, ParameterError, timestep_for
+from .reproduction import paper
+from .shell import cli, figures, maps, output, rerun_log, runner
+from .studies import scan
+from .model import COORDINATES, ParameterError, sha256_of, timestep_for, unit_of
 
 DEFAULT_OUT = Path("results/chaosmap")
 #: the committed example (docs/chaosmap.md): alpha 0..354 deg by 6 deg, f 2.5..6 Hz by 0.1 Hz
@@ -43,9 +45,9 @@ STORE, FIGURE = "map.zarr", "map.png"
 def build_parser() -> cli.ArgumentParser:
     p = cli.ArgumentParser(prog=cli.prog("fullcar_mj.chaosmap"), description=__doc__.split("\n\n")[0])
     g = p.add_argument_group("grid")
-    cli.option(g, "--x", scan.Axis(), default=DEFAULT_X, metavar="NAME=START:STOP:NUM|NAME=V1,V2,...",
-               help=f"first parameter (columns; stop inclusive): {scan.Axis.allowed} (default {DEFAULT_X})")
-    cli.option(g, "--y", scan.Axis(), default=DEFAULT_Y, metavar="NAME=START:STOP:NUM|NAME=V1,V2,...",
+    cli.option(g, "--x", maps.Axis(), default=DEFAULT_X, metavar="NAME=START:STOP:NUM|NAME=V1,V2,...",
+               help=f"first parameter (columns; stop inclusive): {maps.Axis.allowed} (default {DEFAULT_X})")
+    cli.option(g, "--y", maps.Axis(), default=DEFAULT_Y, metavar="NAME=START:STOP:NUM|NAME=V1,V2,...",
                help=f"second parameter (rows), the same way (default {DEFAULT_Y})")
     cli.option(g, "--follow", cli.Choice(scan.FOLLOW), default="none",
                help="none (every point from rest, as Fig. 4; default), up / down (along --follow-axis, each point "
@@ -87,9 +89,9 @@ def main(argv: list[str] | None = None) -> int:
     branches = ("up", "down") if args.follow == "both" else (args.follow,)
     nb, ny, nx = len(branches), len(ys), len(xs)
     # the figure holds label, period, lambda1 and its error of the whole grid (and copies)
-    cli.check_budget("--x/--y", f"{nx} x {ny} points", memory=4 * nb * nx * ny * scan.BYTES_PER_POINT,
-                     disk=nb * nx * ny * scan.BYTES_PER_POINT, folder=args.out, force=args.force)
-    scan.check_grid(args.x, args.y, params, road, steps)
+    cli.check_budget("--x/--y", f"{nx} x {ny} points", memory=4 * nb * nx * ny * maps.BYTES_PER_POINT,
+                     disk=nb * nx * ny * maps.BYTES_PER_POINT, folder=args.out, force=args.force)
+    maps.check_grid(args.x, args.y, params, road, steps)
     spp = round(road.period / timestep_for(params, road, steps))
     s = scan.ScanSettings(periods=args.periods, keep=args.keep, lyapunov_periods=args.lyapunov_periods,
                           kinematics=args.kinematics, steps_per_period=steps, early_exit=args.early_exit,
@@ -104,20 +106,20 @@ def main(argv: list[str] | None = None) -> int:
         x=dict(name=xname, values=xs), y=dict(name=yname, values=ys), params=params.asdict(), road=road.asdict(),
         periods=s.periods, keep=s.keep, lyapunov_periods=s.lyapunov_periods, align_periods=s.align_periods,
         kinematics=s.kinematics, steps_per_period=spp, early_exit=s.early_exit, follow=args.follow,
-        follow_axis=args.follow_axis, tile=list(shape), model_sha256=scan.file_digest(args.model))))
-    fp = scan.fingerprint(settings)
+        follow_axis=args.follow_axis, tile=list(shape), model_sha256=sha256_of(args.model))))
+    fp = output.fingerprint(settings)
     t0 = time.perf_counter()
     with runner.Runner(scheduler, workers=args.workers, dashboard=args.dashboard,
                        connect_timeout=args.connect_timeout) as run:
         out = output.claim(args.out, (FIGURE,), resume=args.resume)
-        store = scan.MapStore(out / STORE, args.x, args.y, branches, shape)
+        store = maps.MapStore(out / STORE, args.x, args.y, branches, shape)
         meta = output.metadata(
             command=output.command_line("fullcar_mj.chaosmap", argv), job="chaosmap", **settings,
             initial_state="zero at t = 0 (as Fig. 4)" if args.follow == "none" else
             f"continued ({args.follow} along {args.follow_axis}): each point from the end state of the one before "
             "(time restarts at 0 after whole periods: the road phase is continuous); a line starts from rest",
             model=str(Path(args.model).resolve()), state_order=list(COORDINATES), label_codes=list(scan.LABEL_CODES),
-            units={xname: PARAM_UNITS.get(xname, "SI"), yname: PARAM_UNITS.get(yname, "SI"), "lambda1": "1/s"},
+            units={xname: unit_of(xname), yname: unit_of(yname), "lambda1": "1/s"},
             early_exit_rule=settle.metadata(s.early_exit), fingerprint=fp, **runner.describe(run))
         if args.resume and store.path.exists():
             old = store.attrs()
@@ -164,7 +166,7 @@ def main(argv: list[str] | None = None) -> int:
     ds = store.load()
     cube = {k: ds[k].values.reshape(nb, ny, nx) for k in ("lambda1", "label", "period")}
     output.save_figure(figures.chaosmap((xname, xs), (yname, ys), cube["lambda1"], cube["label"], cube["period"],
-                                        meta, branches=branches), out / FIGURE, meta)
+                                        meta, branches=branches, paper_lines=paper.figure_lines()), out / FIGURE, meta)
     if rerun_log.wanted(args):
         with rerun_log.open_recording(args.rrd, args.spawn, meta=meta, blueprint=rerun_log.chaosmap_blueprint(branches)) as rec:
             rerun_log.log_chaosmap(rec, (xname, xs), (yname, ys), cube["lambda1"], cube["label"], cube["period"],

@@ -18,8 +18,10 @@ from pathlib import Path
 
 import numpy as np
 
-from .jobs import cli, figures, orbits, output, rerun_log
+from .engine import orbit_amplitudes
 from .model import COORDINATES, PARAM_UNITS, UNITS, ParameterError
+from .shell import cli, figures, output, rerun_log
+from .studies import orbits
 
 DEFAULT_OUT = Path("results/continuation")
 OUTPUTS = ("branch.npz", "bifurcations.csv", "branch.png")
@@ -98,7 +100,7 @@ def main(argv: list[str] | None = None) -> int:
 
     def save(final: bool):
         pts = orbits.stack(found)
-        amp = orbits.amplitudes(params, road, args.param, pts["values"], pts["x"], pts["period"],
+        amp = orbit_amplitudes(params, road, args.param, pts["values"], pts["x"], pts["period"],
                                 kinematics=args.kinematics, steps_per_period=spp, threads=threads,
                                 model_path=args.model) if final and len(pts["values"]) else np.full((len(pts["values"]), 7), np.nan)
         meta = output.metadata(command=output.command_line("fullcar_mj.continuation", argv), **meta0, complete=final,
@@ -124,7 +126,7 @@ def main(argv: list[str] | None = None) -> int:
                        out / "branch.png", meta)
     if rerun_log.wanted(args):
         special = [sp for b in found for sp in b.special if sp.ok]
-        sp_amp = orbits.amplitudes(params, road, args.param, [sp.value for sp in special], [sp.x for sp in special],
+        sp_amp = orbit_amplitudes(params, road, args.param, [sp.value for sp in special], [sp.x for sp in special],
                                    [sp.period for sp in special], kinematics=args.kinematics, steps_per_period=spp,
                                    threads=threads, model_path=args.model) if special else np.empty((0, 7))
         with rerun_log.open_recording(args.rrd, args.spawn, meta=meta,

@@ -26,11 +26,12 @@ import numpy as np
 from analysis.exponents import lyapunov, lyapunovspectrum
 
 from .engine import FD_EPS, period_map, simulate, tangent_map
-from .jobs import cli, figures, output, paper, recorded, runner
-from .jobs import scan as scans
+from .shell import cli, figures, output, recorded, runner
+from .reproduction import paper
+from .studies import scan as scans
 from .engine import settle
-from .jobs.exponents import WOLF_EVERY, label_values, lambda1_many, wolf_per_coordinate
-from .model import COORDINATES, PARAM_UNITS, UNITS, ParameterError, timestep_for
+from .studies.exponents import WOLF_EVERY, label_values, lambda1_many, wolf_per_coordinate
+from .model import COORDINATES, UNITS, ParameterError, timestep_for, unit_of
 
 DEFAULT_OUT = Path("results/lyapunov")
 
@@ -98,7 +99,7 @@ def scan(args, argv, params, road, transient, duration, steps_per_period, thread
                 bar.close()
         else:  # blocks of values on the cluster's workers (one thread each), put back in order
             block = max(1, -(-len(ps) // (4 * run.parallelism)))
-            key = f"lyapunov-{scans.fingerprint(dict(task, values=values, params=params.asdict(), road=road.asdict()))[:16]}"
+            key = f"lyapunov-{output.fingerprint(dict(task, values=values, params=params.asdict(), road=road.asdict()))[:16]}"
             tasks = [(f"{key}-{lo}", dict(task, params=ps[lo:lo + block], roads=rs[lo:lo + block], threads=1))
                      for lo in range(0, len(ps), block)]
             parts = {}
@@ -122,7 +123,7 @@ def scan(args, argv, params, road, transient, duration, steps_per_period, thread
                            model=str(Path(args.model).resolve()),
                            steps_per_period=spp, params=params.asdict(), road=road.asdict(),
                            units={"lambda1": "1/s (nats/s)", "lambda1_bits": "bits/s",
-                                  args.param: PARAM_UNITS.get(args.param, "SI")},
+                                  args.param: unit_of(args.param)},
                            wall_s=round(time.perf_counter() - t0, 3), early_exit=settle.metadata(args.early_exit),
                            failed={float(v): r for v, r in zip(values, res.reason) if r}, **ran_on)
     output.save_npz(out / f"{stem}.npz", meta, values=values, lambda1=res.lambda1, lambda1_err=res.stderr,
@@ -144,7 +145,7 @@ def scan(args, argv, params, road, transient, duration, steps_per_period, thread
 def main(argv: list[str] | None = None) -> int:
     args, params, road, steps_per_period, threads = cli.parse_job(build_parser(), argv)
     if args.source is not None:
-        return recorded.wolf_job(build_parser(), args, argv)
+        return recorded.wolf_job(build_parser(), args, argv, paper_bits=paper.WOLF_BITS)
     transient, duration, segments, d0 = args.transient, args.duration, args.segments, args.d0
     if args.param is not None:
         if args.spectrum or args.wolf:
@@ -190,7 +191,7 @@ def main(argv: list[str] | None = None) -> int:
             tr = simulate(params, road, duration=(nt + n) * road.period, kinematics=args.kinematics,
                           steps_per_period=steps_per_period, record_every=WOLF_EVERY, model_path=args.model)
             result["wolf"], result["wolf_settings"] = wolf_per_coordinate(tr.t, tr.q, road.period, nt * road.period,
-                                                                          progress=bar.update)
+                                                                          paper_bits=paper.WOLF_BITS, progress=bar.update)
         finally:
             bar.close()
         result["wall_s"]["wolf"] = round(time.perf_counter() - tw, 3)

@@ -27,7 +27,7 @@ import numpy as np
 from analysis.sections import arrays, poincaresos
 
 from .engine import simulate
-from .jobs import cli, figures, output, recorded, rerun_log
+from .shell import cli, figures, output, recorded, rerun_log
 from .model import COORDINATES, UNITS, ParameterError, timestep_for
 
 DEFAULT_OUT = Path("results/poincare")
@@ -100,7 +100,7 @@ def stroboscopic_points(params, road, *, points, transient, kinematics, steps_pe
 def hyperplane_points(params, road, section, *, points, transient, kinematics, steps_per_period, bar=None,
                       source=None):
     """(t, q, qdot) at the first `points` crossings of the hyperplane after the transient; with a
-    recording (`source`, jobs.recorded) its samples replace the simulation, chunk for chunk."""
+    recording (`source`, shell.recorded) its samples replace the simulation, chunk for chunk."""
     coord, level, direction, of = section
     dt = timestep_for(params, road, steps_per_period)
     spp = int(round(road.period / dt))

@@ -21,7 +21,7 @@ from pathlib import Path
 
 from analysis.recording import read_meta
 
-from .jobs import cli, output, recorded, rerun_log
+from .shell import cli, output, recorded, rerun_log
 from .model import COORDINATES, UNITS, ParameterError, timestep_for
 
 DEFAULT_DURATION = 60.0

@@ -26,9 +26,9 @@ import argparse
 import time
 from pathlib import Path
 
-from .jobs import cli, output
-from .jobs.report import write_report
-from .jobs.stages import FIDELITIES, REPORT_ORDER, RUN_ORDER, STAGES, cached, fingerprint, run_stage, stage_argv
+from .shell import cli, output
+from .reproduction.report import write_report
+from .reproduction.stages import FIDELITIES, REPORT_ORDER, RUN_ORDER, STAGES, cached, fingerprint, run_stage, stage_argv
 from .model import KINEMATICS, MODEL_PATH, PARAM_RANGES, ParameterError
 
 DEFAULT_OUT = Path("results/report")  #: the committed reports (report/, report/paper/) are made with --out

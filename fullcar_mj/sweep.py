@@ -20,7 +20,8 @@ import numpy as np
 
 from .engine.stepped_sine import (CHECKPOINT_FILE, DIRECTIONS, MIN_STROBE, PERIOD_RTOL, RECORD_BLOCK,
                                   REGION_MIN_STEPS, Checkpoint, StopSweep, SweepSettings, run_sweep)
-from .jobs import cli, figures, output, paper, sweep_tables
+from .shell import cli, figures, output
+from .reproduction import paper, sweep_tables
 from .engine import settle
 from .model import COORDINATES, UNITS, ParameterError
 
@@ -108,7 +109,7 @@ def write_outputs(res, out: Path, meta: dict) -> dict:
     paths = {"npz": output.save_npz(out / "sweep.npz", meta, directions=np.array(DIRECTIONS),
                                     coordinates=np.array(COORDINATES), **res.arrays())}
     if res.complete:
-        paths["png"] = output.save_figure(figures.sweep(res, meta), out / "sweep.png", meta)
+        paths["png"] = output.save_figure(figures.sweep(res, meta, paper.FIG3_COORDINATES, paper.FEATURES), out / "sweep.png", meta)
         paths["jumps"] = output.save_csv(out / "jumps.csv", sweep_tables.jump_rows(res), sweep_tables.JUMP_HEADER)
         paths["regions"] = output.save_csv(out / "regions.csv", sweep_tables.region_rows(res),
                                            sweep_tables.REGION_HEADER)

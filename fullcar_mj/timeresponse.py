@@ -24,7 +24,7 @@ import numpy as np
 from analysis.sections import arrays, stroboscopic
 
 from .engine import simulate
-from .jobs import cli, figures, output, recorded, rerun_log
+from .shell import cli, figures, output, recorded, rerun_log
 from .model import COORDINATES, UNITS, ParameterError, timestep_for
 
 DEFAULT_OUT = Path("results/timeresponse")

@@ -6,7 +6,7 @@
 One rollout from rest (the road and vehicle of the paper, alpha = 58 deg), recorded every RK4 step
 over --transient + --duration seconds; the seven coordinates after the transient are the signals.
 Wolf's method (analysis.exponents.wolf) runs on each of them over a grid of the settings the paper
-does not state (analysis.wolf_study; the grids in fullcar_mj.jobs.wolf_claims): embedding
+does not state (analysis.wolf_study; the grids in fullcar_mj.reproduction.wolf_claims): embedding
 dimension, delay, evolution time, scale limits and their unit, series length and sampling
 (every RK4 step, every 8th, once per period). The same study on x, y, z of the Lorenz system
 (lambda1 = 0.906 per time unit) measures the method's own sensitivity. Writes wolfstudy.npz and
@@ -25,9 +25,10 @@ import numpy as np
 from analysis.wolf_study import AXES, closest_joint, consistent, lorenz_signals, run_study, summarize
 
 from .engine import simulate
-from .jobs import cli, figures, output, paper
-from .jobs import wolf_claims as wc
-from .jobs.exponents import lambda1 as system_lambda1
+from .shell import cli, figures, output
+from .reproduction import paper
+from .reproduction import wolf_claims as wc
+from .studies.exponents import lambda1 as system_lambda1
 from .model import COORDINATES, ParameterError, timestep_for
 
 DEFAULT_OUT = Path("results/wolfstudy")

@@ -10,7 +10,7 @@ import pytest
 
 import fullcar_mj as fc
 from fullcar_mj import bifurcate
-from fullcar_mj.jobs import cli
+from fullcar_mj.shell import cli
 
 
 def run_cli(argv):

@@ -20,7 +20,8 @@ import pytest
 
 import fullcar_mj as fc
 from fullcar_mj import bifurcate, chaosmap, lyapunov
-from fullcar_mj.jobs import cli, scan
+from fullcar_mj.shell import cli
+from fullcar_mj.studies import scan
 
 ROOT = Path(__file__).resolve().parents[1]
 #: short runs: 40 periods from rest, 16 kept, lambda1 over 20 + 30 periods
@@ -304,7 +305,7 @@ def test_a_followed_map_row_equals_bifurcate_follow(tmp_path, cluster):
 
 
 # ------------------------------------------------------------------------------------------------
-# the layers: dask only in jobs/runner.py, and only when asked for
+# the layers: dask only in shell/runner.py, and only when asked for
 
 
 def test_dask_is_imported_only_by_the_runner_and_only_on_demand(tmp_path):
@@ -314,7 +315,7 @@ def test_dask_is_imported_only_by_the_runner_and_only_on_demand(tmp_path):
                 [node.module or ""] if isinstance(node, ast.ImportFrom) else []
             if any(n.split(".")[0] in ("dask", "distributed") for n in names):
                 assert path.name == "runner.py", f"{path.relative_to(ROOT)} imports {names}"
-    code = ("import sys; from fullcar_mj import bifurcate, chaosmap, lyapunov; from fullcar_mj.jobs import cli; "
+    code = ("import sys; from fullcar_mj import bifurcate, chaosmap, lyapunov; from fullcar_mj.shell import cli; "
             f"assert cli.run(bifurcate.main, ['--values', '0', '--periods', '2', '--keep', '1', '--out', {str(tmp_path / 'b')!r}]) == 0; "
             "bad = [m for m in ('dask', 'distributed') if m in sys.modules]; assert not bad, bad")
     subprocess.run([sys.executable, "-c", code], check=True, cwd=ROOT, timeout=120,

@@ -12,8 +12,8 @@ from PIL import Image
 import fullcar_mj as fc
 from analysis.recording import load_points, load_trajectory
 from fullcar_mj import poincare, replay, timeresponse
-from fullcar_mj.jobs import cli
-from fullcar_mj.jobs import output as io
+from fullcar_mj.shell import cli
+from fullcar_mj.shell import output as io
 
 RERUN = Path(sys.executable).parent / "rerun"
 

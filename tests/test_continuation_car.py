@@ -1,4 +1,4 @@
-"""Periodic orbits of the car continued in alpha (jobs.orbits on engine.ParameterTangent), checked
+"""Periodic orbits of the car continued in alpha (studies.orbits on engine.ParameterTangent), checked
 against what the continuation does not compute itself: the analytic ODE's exact RK4 tangent map,
 runs from rest that settle on the orbit, runs started on the orbit that leave it or not, and the
 brute-force amplitude of a turn. The continuation job's outputs and errors on bad input.
@@ -17,8 +17,8 @@ import pytest
 from analysis.continuation import NEIMARK_SACKER, shoot
 from analysis.recording import BRANCHES, load_points
 from fullcar_mj import continuation as job
-from fullcar_mj.engine import ParameterTangent, simulate, strobe
-from fullcar_mj.jobs import orbits
+from fullcar_mj.engine import ParameterTangent, orbit_amplitudes, simulate, strobe
+from fullcar_mj.studies import orbits
 from fullcar_mj.model import COORDINATES, Params, Road
 from fullcar_mj.reference.tangent import OdeTangent
 
@@ -87,9 +87,9 @@ def test_neimark_sacker_point_and_the_stability_flags_against_runs_started_on_th
 
 
 def test_amplitudes_are_the_max_of_a_simulated_turn(branch):
-    """jobs.orbits.amplitudes (one batch over orbit turns) against the maximum |q| of the stable
+    """studies.orbits.amplitudes (one batch over orbit turns) against the maximum |q| of the stable
     alpha = 180 orbit found from a run from rest, every RK4 step (tol 1e-8 m or rad)."""
-    amp = orbits.amplitudes(Params(), ROAD, "alpha", branch.values[:1], branch.x[:1], [1])
+    amp = orbit_amplitudes(Params(), ROAD, "alpha", branch.values[:1], branch.x[:1], [1])
     tr = simulate(Params(), ROAD, periods=400)
     spp = int(round(ROAD.period / tr.timestep))
     turn = np.abs(tr.q[-spp:]).max(axis=0)
@@ -179,7 +179,7 @@ def test_amplitude_of_stable_branch_points_equals_the_sweeps():
     [br] = orbits.branches(Params(), road, "f", 2.5, [2.6], x0, steps_per_period=400,
                            steps=orbits.Steps(0.02, 1e-6, 0.05, 50))
     assert br.ok and br.values[0] == 2.5 and br.values[-1] == 2.6 and br.stable[0] and br.stable[-1]
-    amp = orbits.amplitudes(Params(), road, "f", br.values[[0, -1]], br.x[[0, -1]], [1, 1], steps_per_period=400)
+    amp = orbit_amplitudes(Params(), road, "f", br.values[[0, -1]], br.x[[0, -1]], [1, 1], steps_per_period=400)
     res = run_sweep(SweepSettings(fmin=2.5, fmax=2.6, df=0.1, dwell=20.0, dt=1e-3), threads=2).result
     assert res.f[0, 0] == pytest.approx(2.5) and res.f[1, 0] == pytest.approx(2.6)
     assert res.period[0, 0].tolist() == [1] * 7 and res.period[1, 0].tolist() == [1] * 7

@@ -14,8 +14,8 @@ import pytest
 import fullcar_mj as fc
 from fullcar_mj import bifurcate, engine, sweep
 from fullcar_mj.engine import stepped_sine
-from fullcar_mj.jobs import cli
-from fullcar_mj.jobs import exponents as lyap
+from fullcar_mj.shell import cli
+from fullcar_mj.studies import exponents as lyap
 
 HEAVE = fc.Params(m_s=1e-3)  # MuJoCo: "Nan, Inf or huge value in QACC at DOF 0" in the first step
 ROLL = fc.Params(I_phi=1e-4)  # a rotational DOF (roll, MuJoCo DOF 2)

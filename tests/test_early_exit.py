@@ -11,7 +11,8 @@ from analysis.continuation import shoot
 from fullcar_mj import bifurcate
 from fullcar_mj.engine import ParameterTangent, strobe
 from fullcar_mj.engine.stepped_sine import SweepSettings, run_sweep
-from fullcar_mj.jobs import orbits, sweep_tables
+from fullcar_mj.studies import orbits
+from fullcar_mj.reproduction import sweep_tables
 from fullcar_mj.model import Params, Road
 
 

@@ -1,4 +1,4 @@
-"""The figures of jobs.figures from small synthetic arrays: mathtext labels, the --set overrides
+"""The figures of shell.figures from small synthetic arrays: mathtext labels, the --set overrides
 in every title or parameter box, the Fig. 4 legend entry for unresolved periods, Fig. 3's legend
 without absent band kinds, Fig. 5's secondary axis in 1/s, Fig. 7's zoom, the Lyapunov plot's
 segments; and that each one renders (mathtext is parsed only when drawn)."""
@@ -10,8 +10,9 @@ import numpy as np
 import pytest
 
 from analysis.exponents import BITS_PER_NAT
-from fullcar_mj.jobs import figures
+from fullcar_mj.shell import figures
 from fullcar_mj.model import COORDINATES, Params, Road
+from fullcar_mj.reproduction import paper
 
 OVERRIDE = Params(k_sf=20000.0)
 
@@ -123,7 +124,7 @@ def _sweep_result(kinds, params=Params()):
 
 
 def test_fig3_legend_has_only_the_band_kinds_present_and_the_paper_regions():
-    fig = _render(figures.sweep(_sweep_result(["irregular"], OVERRIDE), {}))
+    fig = _render(figures.sweep(_sweep_result(["irregular"], OVERRIDE), {}, paper.FIG3_COORDINATES, paper.FEATURES))
     entries = [t.get_text() for t in fig.legends[0].get_texts()]
     assert "not periodic (beats/chaos)" in entries
     assert "period-2" not in entries and not any("period-n" in e for e in entries)
@@ -134,7 +135,7 @@ def test_fig3_legend_has_only_the_band_kinds_present_and_the_paper_regions():
     ax = fig.axes[0]
     jump = [ln for ln in ax.lines if ln.get_linestyle() == "--"]
     assert jump and min(ln.get_zorder() for ln in jump) > max(p.get_zorder() for p in ax.patches)
-    fig = figures.sweep(_sweep_result(["period-2", "period-3"]), {})
+    fig = figures.sweep(_sweep_result(["period-2", "period-3"]), {}, paper.FIG3_COORDINATES, paper.FEATURES)
     entries = [t.get_text() for t in fig.legends[0].get_texts()]
     assert "period-2" in entries and "period-n, n > 2" in entries and "not periodic (beats/chaos)" not in entries
     assert not _has_override(fig)

@@ -19,10 +19,11 @@ import fullcar_mj as fc
 from analysis.recording import load_trajectory, read_meta
 from analysis.sections import arrays, stroboscopic
 from fullcar_mj import lyapunov, poincare, replay, timeresponse
-from fullcar_mj.jobs import cli, recorded, rerun_log
-from fullcar_mj.jobs import output as io
-from fullcar_mj.jobs.exponents import WOLF_EVERY, wolf_per_coordinate
+from fullcar_mj.shell import cli, recorded, rerun_log
+from fullcar_mj.shell import output as io
+from fullcar_mj.studies.exponents import WOLF_EVERY, wolf_per_coordinate
 from fullcar_mj.model import MODEL_PATH
+from fullcar_mj.reproduction import paper
 
 ROOT = Path(__file__).resolve().parents[1]
 RERUN = Path(sys.executable).parent / "rerun"
@@ -206,7 +207,7 @@ def test_the_lyapunov_job_gets_wolf_from_a_recording_with_wolf_job(rrds, tmp_pat
     argv = ["--from", str(rrds["every8"]), "--wolf", "--transient", "6", "--duration", "25", "--out", str(tmp_path / "l")]
     assert lyapunov.main(argv) == 0
     res = json.loads((tmp_path / "l" / "lyapunov.json").read_text())
-    want, _ = recorded.wolf(recorded.open_source(rrds["every8"]), 6.0, 25.0)
+    want, _ = recorded.wolf(recorded.open_source(rrds["every8"]), 6.0, 25.0, paper_bits=paper.WOLF_BITS)
     assert res["wolf"] == json.loads(json.dumps(want))
     _check_source(res["meta"], rrds["every8"])
     assert res["meta"]["road"]["alpha"] == 58.0 and "Wolf z_s" in capsys.readouterr().out

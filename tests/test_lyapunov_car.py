@@ -16,8 +16,8 @@ import pytest
 import fullcar_mj as fc
 from analysis import exponents as alyap
 from fullcar_mj import engine
-from fullcar_mj.jobs import exponents as lyap
-from fullcar_mj.jobs.paper import WOLF_BITS as PAPER_WOLF_BITS
+from fullcar_mj.studies import exponents as lyap
+from fullcar_mj.reproduction.paper import WOLF_BITS as PAPER_WOLF_BITS
 from fullcar_mj.reference import OdeTangent
 
 P = fc.Params()

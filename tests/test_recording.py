@@ -14,7 +14,7 @@ import fullcar_mj as fc
 from analysis.sections import arrays, stroboscopic
 from analysis.recording import MARKER as READER_MARKER
 from analysis.recording import load_points, load_trajectory, read_entities
-from fullcar_mj.jobs import rerun_log as recording
+from fullcar_mj.shell import rerun_log as recording
 from fullcar_mj.model import build_model, qpos_from_public
 
 RERUN = Path(sys.executable).parent / "rerun"

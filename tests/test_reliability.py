@@ -20,7 +20,7 @@ import fullcar_mj as fc
 from fullcar_mj import (bifurcate, chaosmap, continuation, lyapunov, poincare, replay, reproduce, sweep, timeresponse,
                         wolfstudy)
 from fullcar_mj.engine import stepped_sine
-from fullcar_mj.jobs import cli, output
+from fullcar_mj.shell import cli, output
 from interrupt import Interrupt
 
 JOBS = {"bifurcate": bifurcate, "poincare": poincare, "timeresponse": timeresponse, "lyapunov": lyapunov,

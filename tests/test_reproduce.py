@@ -10,8 +10,8 @@ import pytest
 
 from fullcar_mj import reproduce, sweep
 from fullcar_mj.engine.stepped_sine import SweepResult
-from fullcar_mj.jobs import claims, paper, stages
-from fullcar_mj.jobs.paper import WOLF_BITS as PAPER_WOLF_BITS
+from fullcar_mj.reproduction import claims, paper, stages
+from fullcar_mj.reproduction.paper import WOLF_BITS as PAPER_WOLF_BITS
 from fullcar_mj.model import COORDINATES, MODEL_PATH, ParameterError
 
 N_JUMPS = len({(d, f) for d, _, kind, f, _, _ in paper.FEATURES if kind == "jump"})
@@ -194,7 +194,7 @@ def test_simultaneity_counts_alpha_where_coordinates_disagree():
 def test_a_stage_fingerprint_holds_every_project_module_its_job_loads():
     """The cache key is read from the import statements: every project file a job has loaded once
     imported (in a fresh interpreter) is in its stage's fingerprint, and a change to any of them
-    changes it (fig4's label code in jobs/scan.py was once missing from a hand-kept list)."""
+    changes it (fig4's label code in studies/scan.py was once missing from a hand-kept list)."""
     import subprocess
     import sys
     jobs = sorted({st.job for st in stages.STAGES.values()})
@@ -210,10 +210,10 @@ def test_a_stage_fingerprint_holds_every_project_module_its_job_loads():
         loaded = set(json.loads(out))
         static = {p.relative_to(stages.ROOT).as_posix() for p in stages.imported_sources(job)}
         assert loaded and loaded <= static, (job, sorted(loaded - static))
-        assert not {"fullcar_mj/reproduce.py", "fullcar_mj/jobs/stages.py", "fullcar_mj/jobs/report.py"} & static, job
+        assert not {"fullcar_mj/reproduce.py", "fullcar_mj/reproduction/stages.py", "fullcar_mj/reproduction/report.py"} & static, job
     fig4 = stages.STAGES["fig4"]
     fp = stages.fingerprint(fig4, ["--num", "3"], str(MODEL_PATH))
-    assert {"fullcar_mj/jobs/scan.py", "fullcar_mj/engine/settle.py", "fullcar_mj/engine/csrc/passive.c",
+    assert {"fullcar_mj/studies/scan.py", "fullcar_mj/engine/settle.py", "fullcar_mj/engine/csrc/passive.c",
             "analysis/classify.py"} <= set(fp["sources"])
     assert "fullcar_mj/wolfstudy.py" not in fp["sources"]
     assert not set(stages.PRESENTATION) & set(fp["sources"])

@@ -9,7 +9,8 @@ import pytest
 
 from fullcar_mj import sweep
 from fullcar_mj.engine import stepped_sine
-from fullcar_mj.jobs import cli, paper
+from fullcar_mj.shell import cli
+from fullcar_mj.reproduction import paper
 from fullcar_mj.model import COORDINATES, Params, Road, public_from_qpos
 from fullcar_mj.reference import ode
 from interrupt import Interrupt

@@ -14,7 +14,7 @@ import pytest
 import fullcar_mj as fc
 from fullcar_mj import bifurcate, reproduce, sweep
 from fullcar_mj.engine import stepped_sine
-from fullcar_mj.jobs import cli, output
+from fullcar_mj.shell import cli, output
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -47,7 +47,7 @@ from PIL import Image
 
 from analysis.recording import load_points, read_meta
 from fullcar_mj import replay
-from fullcar_mj.jobs import cli, rerun_log
+from fullcar_mj.shell import cli, rerun_log
 from fullcar_mj.model import COORDINATES
 
 ROOT = Path(__file__).resolve().parents[1]

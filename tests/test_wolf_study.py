@@ -1,5 +1,5 @@
 """The Wolf sensitivity study (analysis.wolf_study, python -m fullcar_mj.wolfstudy, the claim rows of
-fullcar_mj.jobs.wolf_claims): Lorenz recovered by the settings chosen without the answer, the
+fullcar_mj.reproduction.wolf_claims): Lorenz recovered by the settings chosen without the answer, the
 spread reported, degenerate settings refused or rejected and never counted, every setting and
 estimate saved with metadata. docs/wolf-study.md."""
 
@@ -14,8 +14,9 @@ from analysis.validate import ParameterError
 from analysis.wolf_study import (LORENZ_LAMBDA1, SettingsGrid, closest_joint, consistent, describe, lorenz_signals,
                                  run_study, summarize)
 from fullcar_mj import wolfstudy
-from fullcar_mj.jobs import cli, output, paper
-from fullcar_mj.jobs.wolf_claims import (LORENZ_TOLERANCE, car_grid, consistency_row, joint_row, lorenz_grid,
+from fullcar_mj.shell import cli, output
+from fullcar_mj.reproduction import paper
+from fullcar_mj.reproduction.wolf_claims import (LORENZ_TOLERANCE, car_grid, consistency_row, joint_row, lorenz_grid,
                                           wolf_rows)
 from fullcar_mj.model import COORDINATES
 

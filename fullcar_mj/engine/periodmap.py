@@ -23,7 +23,7 @@ import numpy as np
 from analysis.validate import number
 
 from ..model import (DivergenceError, ParameterError, Params, Road, describe, public_from_qpos, qpos_from_public,
-                     timestep_for)
+                     timestep_for, with_value)
 from . import callback
 from .batch import Systems, batch_of, broadcast_runs, diverged, warning_counts
 
@@ -210,9 +210,7 @@ class ParameterTangent:
         p = float(p)
         if self.param in ("alpha", "beta"):
             p = math.remainder(p, 360.0)
-        if self.param in self.road.asdict():
-            return self.params, self.road.replace(**{self.param: p})
-        return self.params.replace(**{self.param: p}), self.road
+        return with_value(self.params, self.road, self.param, p)
 
     def __call__(self, x, p):
         x = np.asarray(x, float)
@@ -244,3 +242,24 @@ class ParameterTangent:
         Jx = (Y[1:15] - Y[15:29]).T / (2 * self.h)
         Jp = (Y[29] - Y[30]) / (2 * hp)
         return Y[0], Jx, Jp
+
+
+def orbit_amplitudes(params: Params, road: Road, param: str, values, X, periods, *, kinematics="paper",
+                     steps_per_period=None, threads=0, model_path=None) -> np.ndarray:
+    """max|x_i| over one turn of each orbit (values (n,), states X (n, 14), orbit periods (n,)),
+    every RK4 step: the quantity of Fig. 3. All orbits in one batch."""
+    tangent = ParameterTangent(params, road, param)
+    runs = [tangent.at(v) for v in values]
+    dts = [timestep_for(p, r, steps_per_period) for p, r in runs]
+    spp = int(round(runs[0][1].period / dts[0]))
+    b = batch_of([(p, r, kinematics, dt) for (p, r), dt in zip(runs, dts)], threads=threads, model_path=model_path)
+    X = np.asarray(X, float)
+    b.bind("qpos")[:], b.bind("qvel")[:], b.bind("time")[:] = qpos_from_public(X[:, :7]), qpos_from_public(X[:, 7:]), 0.0
+    amp = np.zeros((len(X), 7))
+    periods = np.asarray(periods, int)
+    with callback.installed():
+        for p in range(int(periods.max())):
+            ids = np.flatnonzero(periods > p)
+            q = public_from_qpos(b.rollout(spp, record=("qpos",), ids=ids)["qpos"])
+            amp[ids] = np.maximum(amp[ids], np.abs(q).max(axis=1))
+    return amp

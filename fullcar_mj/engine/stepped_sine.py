@@ -12,7 +12,6 @@ for bit: every finished dwell, the two simulations' states and the road phases a
 from __future__ import annotations
 
 import dataclasses
-import hashlib
 import math
 import threading
 from pathlib import Path
@@ -29,7 +28,7 @@ from analysis.validate import integer, number
 from ..model import (MAX_OMEGA_DT, MIN_STEPS_PER_PERIOD, MODEL_PATH, COORDINATES, DivergenceError,
                      ParameterError, Params, Road, base_model, describe, max_frequency, model_fields,
                      public_from_qpos, qpos_from_public, set_field)
-from ..model.mjcf import numeric_address
+from ..model.mjcf import numeric_address, sha256_of
 from . import callback
 from .batch import diverged, warning_counts
 from .settle import SettleWatch
@@ -166,8 +165,7 @@ class SweepSettings:
         """What a checkpoint must match to be resumed: the settings, the model file's contents and
         the MuJoCo version (a resumed run is bit-identical only on the same MuJoCo)."""
         d = self.asdict()
-        data = Path(self.model or MODEL_PATH).read_bytes()
-        d["model_sha256"] = hashlib.sha256(data).hexdigest()
+        d["model_sha256"] = sha256_of(self.model or MODEL_PATH)
         d["mujoco"] = mujoco.__version__
         return d
 

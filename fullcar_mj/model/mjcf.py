@@ -11,6 +11,7 @@ and hub sites, the bodies and the joint order.
 from __future__ import annotations
 
 import copy
+import hashlib
 from functools import lru_cache
 from pathlib import Path
 
@@ -19,6 +20,16 @@ import numpy as np
 
 from .errors import ParameterError
 from .state import CORNERS
+
+
+def sha256_of(path) -> str:
+    """The SHA-256 of a file's bytes, read in blocks: the model file in every fingerprint and
+    checkpoint, a recording in the description of what was analysed."""
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
 
 MODEL_PATH = Path(__file__).resolve().parents[2] / "models" / "fullcar.xml"
 #: the car on a ground plane, lit, for MuJoCo's viewer (includes MODEL_PATH)

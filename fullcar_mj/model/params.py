@@ -18,6 +18,7 @@ from analysis.validate import describe_range, number
 
 from .errors import ParameterError
 from .mjcf import MODEL_PATH, defaults_from
+from .state import UNITS
 
 #: units of every field of Params and Road
 PARAM_UNITS = {
@@ -162,6 +163,20 @@ class Road(_Fields):
         psi = 2 * np.pi * self.f * np.asarray(t, float)[..., None] + self.psi0
         return self.A * np.sin(psi + self.phases())
 
+
+def unit_of(name: str, missing: str = "SI") -> str:
+    """The unit of a road or vehicle parameter or of a state coordinate, by its name (`missing`
+    for a name that has none): the one unit lookup of every axis label and metadata field."""
+    return PARAM_UNITS.get(name) or UNITS.get(name) or missing
+
+
+def with_value(params: Params, road: Road, name: str, value: float) -> tuple[Params, Road]:
+    """(params, road) with the road or vehicle parameter `name` set to value: the one way a scan,
+    a map or a continuation sets a parameter by its name (ParameterError for an unknown name or a
+    value out of range)."""
+    if name in ROAD_RANGES:
+        return params, road.replace(**{name: float(value)})
+    return params.replace(**{name: float(value)}), road
 
 
 def describe(params: Params, road: Road, **extra) -> dict:

@@ -15,7 +15,6 @@ from __future__ import annotations
 import ast
 import dataclasses
 import functools
-import hashlib
 import importlib
 import json
 import shutil
@@ -28,8 +27,9 @@ import numpy as np
 import scipy
 
 from ..engine.stepped_sine import CHECKPOINT_FILE
-from ..model import JobFailed
-from . import output, paper
+from ..model import JobFailed, sha256_of
+from ..shell import output
+from . import paper
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -55,7 +55,7 @@ class Stage:
 _NON_PYTHON = ("fullcar_mj/engine/csrc/*.c", "fullcar_mj/engine/csrc/*.h")
 #: imported by the jobs but deliberately not inputs: they write metadata, recordings and figures, not
 #: numbers (what they import still counts)
-PRESENTATION = ("fullcar_mj/jobs/output.py", "fullcar_mj/jobs/rerun_log.py", "fullcar_mj/jobs/figures.py")
+PRESENTATION = ("fullcar_mj/shell/output.py", "fullcar_mj/shell/rerun_log.py", "fullcar_mj/shell/figures.py")
 
 STAGES = {
     "fig3": Stage("fig3", "Fig. 3: frequency response, f increasing and decreasing", "fullcar_mj.sweep",
@@ -134,10 +134,6 @@ FIDELITY_NOTES = {
 }
 
 
-def _sha(path: Path) -> str:
-    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
-
-
 def _module_file(name: str) -> Path | None:
     """The file of project module `name` (dotted), None for a module outside the repository."""
     path = ROOT.joinpath(*name.split("."))
@@ -180,8 +176,8 @@ def fingerprint(stage: Stage, argv: list[str], model: str) -> dict:
     files = sorted({p for p in imported_sources(stage.job) if p.relative_to(ROOT).as_posix() not in PRESENTATION}
                    | {p for pattern in _NON_PYTHON for p in ROOT.glob(pattern)})
     return {
-        "stage": stage.name, "argv": argv, "model_sha256": _sha(model),
-        "sources": {p.relative_to(ROOT).as_posix(): _sha(p) for p in files},
+        "stage": stage.name, "argv": argv, "model_sha256": sha256_of(model),
+        "sources": {p.relative_to(ROOT).as_posix(): sha256_of(p) for p in files},
         "versions": {"mujoco": mujoco.__version__, "numpy": np.__version__, "scipy": scipy.__version__},
     }
 

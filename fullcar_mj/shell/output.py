@@ -6,6 +6,7 @@ import contextlib
 import csv
 import datetime
 import fcntl
+import hashlib
 import io
 import json
 import os
@@ -88,7 +89,8 @@ def metadata(command: str | None = None, **fields) -> dict:
     }
 
 
-def _json_default(x):
+def json_default(x):
+    """numpy arrays and scalars as JSON (json.dumps' `default`): the one conversion of every output."""
     if isinstance(x, np.ndarray):
         return x.tolist()
     if isinstance(x, np.generic):
@@ -97,7 +99,13 @@ def _json_default(x):
 
 
 def to_json(meta: dict) -> str:
-    return json.dumps(meta, default=_json_default, sort_keys=False)
+    return json.dumps(meta, default=json_default, sort_keys=False)
+
+
+def fingerprint(settings: dict) -> str:
+    """A digest of what determines a run's numbers (a store or a checkpoint made with other
+    settings is refused): SHA-256 of the settings as sorted JSON."""
+    return hashlib.sha256(json.dumps(settings, sort_keys=True, default=json_default).encode()).hexdigest()
 
 
 def check_target(path) -> Path:
@@ -237,7 +245,7 @@ def save_csv(path, rows: list, header: list) -> Path:
 
 
 def save_json(path, obj: dict) -> Path:
-    return _atomic(path, lambda f: f.write((json.dumps(obj, default=_json_default, indent=2) + "\n").encode()))
+    return _atomic(path, lambda f: f.write((json.dumps(obj, default=json_default, indent=2) + "\n").encode()))
 
 
 def save_figure(fig, path, meta: dict) -> Path:

@@ -2,7 +2,7 @@
 
 They use matplotlib's object API (matplotlib.figure.Figure, no pyplot): nothing selects a backend
 or keeps global figure state, and a notebook gets a Figure it can show, restyle or save. The jobs
-save them with jobs.output.save_figure (metadata in the PNG).
+save them with shell.output.save_figure (metadata in the PNG).
 """
 
 from __future__ import annotations
@@ -15,8 +15,7 @@ from matplotlib.ticker import MaxNLocator
 
 from analysis.exponents import BITS_PER_NAT
 
-from ..model import COORDINATES, CORNERS, PARAM_UNITS, UNITS, Params
-from . import paper
+from ..model import COORDINATES, CORNERS, PARAM_UNITS, UNITS, Params, unit_of
 
 #: colours of the labels, apart from each other in dense bands (Okabe-Ito blue, amber and green,
 #: a red, black); UNRESOLVED: a value labelled periodic whose strobe points never repeat within
@@ -39,7 +38,7 @@ def tex(name: str, dot: bool = False) -> str:
 
 
 def _unit(name: str) -> str:
-    u = PARAM_UNITS.get(name) or UNITS.get(name) or "SI"
+    u = unit_of(name)
     return u.replace("^2", "$^2$")
 
 
@@ -50,7 +49,7 @@ def axis_label(name: str, unit: str | None = None) -> str:
 
 def _value(name: str, v) -> str:
     """'$\\alpha$ = 58°', '$A$ = 0.06 m'."""
-    u = PARAM_UNITS.get(name, "")
+    u = unit_of(name, "")
     return f"{tex(name)} = {float(v):g}" + ("°" if u == "deg" else f" {u}" if u not in ("", "1") else "")
 
 
@@ -93,7 +92,7 @@ def _run_text(meta: dict) -> str:
 def label_groups(labels, period=None) -> list[tuple[str, str, np.ndarray]]:
     """(legend name, colour, selection) of every class present among the labels (n,): periodic
     split into resolved (period > 0) and UNRESOLVED (period 0) by period (n,), the period that
-    jobs.exponents.label_values found per value (None: unknown, no split)."""
+    studies.exponents.label_values found per value (None: unknown, no split)."""
     labels = np.asarray(labels)
     per = labels == "periodic"
     period = np.ones(len(labels), int) if period is None else np.asarray(period)
@@ -238,18 +237,19 @@ _BAND_KINDS = {"irregular": ("tab:red", "not periodic (beats/chaos)"), "period-2
                "period-n": ("tab:purple", "period-n, n > 2")}
 
 
-def sweep(res, meta: dict) -> Figure:
-    """Fig. 3: max|x| of the plotted coordinates against f, up and down, with the jumps and regions
-    found and the paper's jumps and regions (res: engine.stepped_sine.SweepResult)."""
+def sweep(res, meta: dict, coordinates, paper_features=()) -> Figure:
+    """Fig. 3: max|x| of `coordinates` against f, up and down, with the jumps and regions found
+    and the paper's (paper_features: (direction, coordinate, kind, f_lo, f_hi, note) rows; res:
+    engine.stepped_sine.SweepResult)."""
     from ..engine.stepped_sine import DIRECTIONS
 
     fig = Figure(figsize=(12, 12.5), layout="constrained")
-    axes = fig.subplots(4, 2, sharex=True)
+    axes = fig.subplots(len(coordinates), 2, sharex=True, squeeze=False)
     present = set()  # what is drawn anywhere: one legend entry each
     for col, d in enumerate(DIRECTIONS):
         f_all = res.f[col, :res.done]
         f_lo, f_hi = (float(f_all.min()), float(f_all.max())) if f_all.size else (np.inf, -np.inf)
-        for row, c in enumerate(paper.FIG3_COORDINATES):
+        for row, c in enumerate(coordinates):
             ax = axes[row, col]
             j = COORDINATES.index(c)
             f, amp = f_all, res.amp[col, :res.done, j]
@@ -263,7 +263,7 @@ def sweep(res, meta: dict) -> Figure:
             for jp in res.jumps(d, c):
                 present.add("jump")
                 ax.axvline(jp.f_mid, color="tab:blue", lw=0.8, ls="--", zorder=3)
-            for pd, pc, kind, lo, hi, _ in paper.FEATURES:
+            for pd, pc, kind, lo, hi, _ in paper_features:
                 if pd != d or pc != c or hi < f_lo or lo > f_hi:
                     continue  # outside the swept range: nothing to compare with
                 present.add(f"paper {kind}")
@@ -521,15 +521,13 @@ def wolf_study(car_bits, car_ok, car_reasonable, coords, paper_bits, lambda1_bit
     return fig
 
 
-def chaosmap(x, y, lambda1, label, period, meta: dict, branches=("none",)) -> Figure:
+def chaosmap(x, y, lambda1, label, period, meta: dict, branches=("none",), paper_lines=()) -> Figure:
     """A 2-D chaos map (python -m fullcar_mj.chaosmap): per branch (nb), lambda1 (nb, ny, nx) with a
-    diverging colour map centred on 0, and the label/period map (label codes of jobs.scan.LABEL_CODES,
-    period k of periodic points); x, y = (name, values). The lines of the paper's Fig. 4 (alpha
-    scanned at f = 3.2 Hz) and Fig. 3 (f swept at alpha = 58 deg) are drawn where they cross the grid."""
+    diverging colour map centred on 0, and the label/period map (label codes of studies.scan.LABEL_CODES,
+    period k of periodic points); x, y = (name, values). paper_lines: (name, scanned parameter,
+    {fixed parameter: value}) of the paper's figures, each drawn where it crosses the grid."""
     from matplotlib import colormaps
     from matplotlib.colors import BoundaryNorm, ListedColormap, TwoSlopeNorm
-
-    from ..model import Road
 
     (xname, xs), (yname, ys) = x, y
     lambda1, label, period = (np.asarray(a).reshape(-1, len(ys), len(xs)) for a in (lambda1, label, period))
@@ -549,13 +547,9 @@ def chaosmap(x, y, lambda1, label, period, meta: dict, branches=("none",)) -> Fi
     norm = TwoSlopeNorm(vcenter=0.0, vmin=-span, vmax=span)
     cmap = ListedColormap(colours)
     road = meta.get("road", {})
-    sweep = paper.SWEEP_PROTOCOL
-    fig4 = Road()  # the model's defaults are Fig. 4's setting (f = 3.2 Hz, A, beta)
-    lines = (("Fig. 4", "alpha", {"f": fig4.f, "A": fig4.A, "beta": fig4.beta}),
-             ("Fig. 3", "f", {k: sweep[k] for k in ("alpha", "A", "beta")}))
 
-    def paper_lines(ax):
-        for name, varied, fixed in lines:
+    def draw_paper_lines(ax):
+        for name, varied, fixed in paper_lines:
             for axis, (other, values) in (("x", (yname, ys)), ("y", (xname, xs))):
                 scanned = xname if axis == "x" else yname
                 if scanned != varied or other not in fixed or not values[0] <= fixed[other] <= values[-1]:
@@ -563,7 +557,7 @@ def chaosmap(x, y, lambda1, label, period, meta: dict, branches=("none",)) -> Fi
                 if any(k != other and not np.isclose(road.get(k, v), v) for k, v in fixed.items()):
                     continue
                 v = fixed[other]
-                text = f"{name}: {other} = {v:g} {PARAM_UNITS.get(other, '')}"
+                text = f"{name}: {other} = {v:g} {unit_of(other, '')}"
                 (ax.axhline if axis == "x" else ax.axvline)(v, color="k", ls="--" if name == "Fig. 4" else ":",
                                                             lw=1.4, label=text)
 
@@ -577,9 +571,9 @@ def chaosmap(x, y, lambda1, label, period, meta: dict, branches=("none",)) -> Fi
         handles = [Patch(facecolor=c, edgecolor="0.5", label=f"{n} ({int((cat[b] == i).sum())})")
                    for i, (n, c) in enumerate(zip(names, colours)) if (cat[b] == i).any()]
         for ax, title in ((a1, "largest Lyapunov exponent"), (a2, "label and period")):
-            paper_lines(ax)
-            ax.set_xlabel(f"{xname} [{PARAM_UNITS.get(xname, 'SI')}]")
-            ax.set_ylabel(f"{yname} [{PARAM_UNITS.get(yname, 'SI')}]")
+            draw_paper_lines(ax)
+            ax.set_xlabel(f"{xname} [{unit_of(xname)}]")
+            ax.set_ylabel(f"{yname} [{unit_of(yname)}]")
             branch = "" if branches[b] == "none" else f" ({branches[b]})"
             ax.set_title(f"({'ab'[ax is a2]}{b + 1 if nb > 1 else ''}) {title}{branch}", loc="left", fontsize=10)
         a2.legend(handles=handles + a2.get_legend_handles_labels()[0], fontsize=7, loc="upper left",

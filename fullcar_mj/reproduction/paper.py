@@ -39,6 +39,17 @@ FIG3_COORDINATES = ("z_s", "phi", "theta", "z_fl")
 #: SPEC section 4 / the paper's section 3: the stepped-sine protocol of Fig. 3
 SWEEP_PROTOCOL = dict(fmin=0.01, fmax=10.0, df=0.001, dwell=50.0, dt=1e-3, A=0.06, alpha=58.0, beta=9.0)
 
+
+
+def figure_lines() -> tuple:
+    """The paper's Fig. 4 (alpha scanned at f = 3.2 Hz) and Fig. 3 (f swept at alpha = 58 deg) as
+    lines of a parameter plane: (name, scanned parameter, {fixed parameter: value})."""
+    from ..model import Road
+    fig4 = Road()  # the model's defaults are Fig. 4's setting (f = 3.2 Hz, A, beta)
+    return (("Fig. 4", "alpha", {"f": fig4.f, "A": fig4.A, "beta": fig4.beta}),
+            ("Fig. 3", "f", {k: SWEEP_PROTOCOL[k] for k in ("alpha", "A", "beta")}))
+
+
 #: Section 4: alpha ranges read as chaotic in Fig. 4 [deg], inclusive
 ALPHA_BANDS = ((0.0, 20.0), (38.0, 136.0), (290.0, 360.0))
 

@@ -1,9 +1,10 @@
 """Scans of many runs, one computation for all of them: the label of a list of (Params, Road) runs
 (what `bifurcate --lyapunov` does per value and what every tile of a chaos map does per point),
-λ1 of a list of runs (the `lyapunov` scan), and the grid, tiles and zarr store of the 2-D maps.
+λ1 of a list of runs (the `lyapunov` scan), and the tiles of the 2-D maps (their grid and zarr
+store are the shell's: shell.maps).
 
 Every function a tile runs takes plain, picklable data (Params/Road dataclasses, numbers, the
-model path) and builds its mujoco.batch where it runs, so jobs.runner can execute it in this
+model path) and builds its mujoco.batch where it runs, so shell.runner can execute it in this
 process or on any Dask worker; the numbers are bit-identical either way (a batch's results do not
 depend on its composition or its thread count). Nothing here imports dask.
 """
@@ -11,10 +12,7 @@ depend on its composition or its thread count). Nothing here imports dask.
 from __future__ import annotations
 
 import dataclasses
-import hashlib
-import json
 import math
-from pathlib import Path
 from typing import Callable, Sequence
 
 import numpy as np
@@ -22,8 +20,7 @@ import numpy as np
 from analysis.classify import LABELS
 
 from ..engine import strobe as engine_strobe
-from ..model import DEFAULT_STEPS_PER_PERIOD, PARAM_UNITS, ROAD_RANGES, ParameterError, Params, Road, timestep_for
-from . import cli
+from ..model import Params, Road, with_value
 from .exponents import label_values, lambda1_many
 
 #: periods run from the end state of each run to align the perturbation before λ1 (not accumulated)
@@ -140,7 +137,7 @@ def label_runs(runs: Sequence[tuple[Params, Road]], s: ScanSettings, *, chains=N
 
 
 # ------------------------------------------------------------------------------------------------
-# tasks: what jobs.runner executes (in this process or on a Dask worker)
+# tasks: what shell.runner executes (in this process or on a Dask worker)
 
 
 def label_task(task: dict) -> Labelled:
@@ -149,7 +146,7 @@ def label_task(task: dict) -> Labelled:
 
 
 def lambda1_task(task: dict):
-    """jobs.exponents.lambda1_many(**task): a block of the lyapunov scan."""
+    """studies.exponents.lambda1_many(**task): a block of the lyapunov scan."""
     return lambda1_many(**task)
 
 
@@ -159,13 +156,6 @@ def concat_lambda1(parts: list):
     arrays = {f.name: np.concatenate([getattr(p, f.name) for p in parts])
               for f in dataclasses.fields(first) if isinstance(getattr(first, f.name), np.ndarray)}
     return dataclasses.replace(first, **arrays, reason=tuple(r for p in parts for r in p.reason))
-
-
-def with_value(params: Params, road: Road, name: str, value: float) -> tuple[Params, Road]:
-    """(params, road) with the road or vehicle parameter `name` set to value."""
-    if name in ROAD_RANGES:
-        return params, road.replace(**{name: float(value)})
-    return params.replace(**{name: float(value)}), road
 
 
 def map_tile(task: dict) -> dict:
@@ -202,91 +192,7 @@ def map_tile(task: dict) -> dict:
 
 
 # ------------------------------------------------------------------------------------------------
-# the grid of a map
-
-
-def map_names() -> tuple[str, ...]:
-    return cli.scannable()
-
-
-class Axis(cli.Domain):
-    """An axis of a map: NAME=START:STOP:NUM (stop inclusive, START < STOP, NUM >= 2) or
-    NAME=V1,V2,... (increasing), NAME a road or vehicle parameter; parsed to (NAME, values)."""
-
-    allowed = ("NAME=START:STOP:NUM (START < STOP, 2 <= NUM <= 1e6, stop inclusive) or NAME=V1,V2,... "
-               "(increasing finite numbers), NAME one of " + ", ".join(map_names()))
-
-    def parse(self, text):
-        name, sep, spec = str(text).partition("=")
-        name = name.strip()
-        if not sep or name not in map_names():
-            raise ValueError("unknown parameter")
-        if ":" in spec:
-            parts = spec.split(":")
-            if len(parts) != 3:
-                raise ValueError("not START:STOP:NUM")
-            start, stop = cli.Real().parse(parts[0]), cli.Real().parse(parts[1])
-            num = cli.Int(2, 10**6).parse(parts[2])
-            if not start < stop:
-                raise ValueError("empty or reversed range")
-            return name, np.linspace(start, stop, num)
-        values = cli.Numbers().parse(spec)
-        if np.any(np.diff(values) <= 0):
-            raise ValueError("not increasing")
-        return name, values
-
-
-#: an axis longer than this is checked at every CHECK_STRIDE-th value and its ends (the ranges are intervals)
-CHECK_ALL = 2000
-CHECK_STRIDE = 1000
-
-
-def check_grid(x, y, params: Params, road: Road, steps_per_period) -> None:
-    """Every value of both axes is a valid parameter value (errors name --x/--y and the value), and
-    the RK4 step is valid along the edges of the grid, before anything runs."""
-    (xname, xs), (yname, ys) = x, y
-    if xname == yname:
-        raise ParameterError("--y", yname, f"another parameter than --x ({xname})")
-    picked = {}
-    for opt, (name, vals) in (("--x", x), ("--y", y)):
-        if len(vals) > CHECK_ALL:
-            vals = np.concatenate([vals[::CHECK_STRIDE], vals[-1:]])
-        picked[opt] = vals
-        for v in vals:
-            try:
-                with_value(params, road, name, v)
-            except ParameterError as e:
-                raise ParameterError(f"{opt} {name}", float(v), e.allowed, e.detail) from None
-    for opt, (name, _), (oname, ovals) in (("--x", x, y), ("--y", y, x)):
-        for v in picked[opt]:
-            for o in (ovals[0], ovals[-1]):
-                try:
-                    timestep_for(*with_value(*with_value(params, road, oname, o), name, v), steps_per_period)
-                except ParameterError as e:
-                    raise ParameterError("--steps-per-period", steps_per_period or DEFAULT_STEPS_PER_PERIOD, e.allowed,
-                                         f"{e.detail}; at {name} = {v:g}, {oname} = {o:g}") from None
-
-
-def axis_units(name: str) -> str:
-    return PARAM_UNITS.get(name, "SI")
-
-
-def fingerprint(settings: dict) -> str:
-    """A digest of what determines a map's numbers (a store made with other settings is refused)."""
-    return hashlib.sha256(json.dumps(settings, sort_keys=True, default=_plain).encode()).hexdigest()
-
-
-def _plain(x):
-    if isinstance(x, np.ndarray):
-        return x.tolist()
-    if isinstance(x, np.generic):
-        return x.item()
-    raise TypeError(type(x).__name__)
-
-
-def file_digest(path) -> str:
-    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
-
+# tiles of a map
 
 def tile_shape(nx: int, ny: int, points: int, follow: str, along_x: bool) -> tuple[int, int]:
     """(rows, cols) of a tile of about `points` points; a followed line is never split."""
@@ -302,86 +208,3 @@ def tiles(ny: int, nx: int, shape: tuple[int, int]) -> list[tuple[int, int, slic
     return [(i, j, slice(i * ty, min(ny, (i + 1) * ty)), slice(j * tx, min(nx, (j + 1) * tx)))
             for i in range(math.ceil(ny / ty)) for j in range(math.ceil(nx / tx))]
 
-
-# ------------------------------------------------------------------------------------------------
-# the zarr store (through xarray)
-
-#: per point and branch: (dtype, fill, units, description)
-VARIABLES = {
-    "label": ("i1", None, "", "code of the label (see label_codes): 0 not computed, then " + ", ".join(
-        f"{i} {x}" for i, x in enumerate(LABEL_CODES) if i)),
-    "period": ("i2", None, "forcing periods", "strobe period k of a periodic point (0: none or not periodic)"),
-    "lambda1": ("f8", float("nan"), "1/s", "largest Lyapunov exponent (nats/s)"),
-    "lambda1_err": ("f8", float("nan"), "1/s", "standard error of lambda1 (0: from Floquet multipliers)"),
-    "amplitude": ("f8", float("nan"), "m, rad, rad", "max|x| of the kept strobe points (z_s, phi, theta)"),
-    "diverged": ("bool", None, "", "the run or its lambda1 continuation diverged"),
-    "done": ("bool", None, "", "the point's tile is complete (written last, also for an all-NaN tile)"),
-}
-BYTES_PER_POINT = 1 + 2 + 8 + 8 + 24 + 1 + 1
-
-
-class MapStore:
-    """map.zarr: one chunk per tile, the two parameters as labelled dimensions, a `done` array.
-
-    Written by the job's own process only: the template once (coordinates, empty arrays, the
-    attributes), then every tile when it is complete (its data first, `done` last)."""
-
-    def __init__(self, path, x: tuple, y: tuple, branches: tuple, shape: tuple[int, int]):
-        self.path, self.x, self.y, self.branches, self.shape = Path(path), x, y, branches, shape
-        self.dims = (("branch",) if len(branches) > 1 else ()) + (y[0], x[0])
-
-    def _dims(self, name: str) -> tuple:
-        return self.dims + (("coordinate",) if name == "amplitude" else ())
-
-    def create(self, attrs: dict) -> None:
-        import xarray as xr
-        import zarr
-        (xname, xs), (yname, ys) = self.x, self.y
-        coords = {yname: (yname, ys, {"units": axis_units(yname), "long_name": yname}),
-                  xname: (xname, xs, {"units": axis_units(xname), "long_name": xname}),
-                  "coordinate": ("coordinate", np.array(BODY))}
-        if len(self.branches) > 1:
-            coords["branch"] = ("branch", np.array(self.branches))
-        xr.Dataset(coords=coords, attrs=attrs).to_zarr(self.path, mode="w-", zarr_format=2, consolidated=False)
-        g = zarr.open_group(self.path, mode="r+", zarr_format=2)
-        sizes = {"branch": len(self.branches), yname: len(ys), xname: len(xs), "coordinate": len(BODY)}
-        chunk = {"branch": 1, yname: self.shape[0], xname: self.shape[1], "coordinate": len(BODY)}
-        for name, (dtype, fill, units, text) in VARIABLES.items():
-            dims = self._dims(name)
-            extra = {"flag_values": list(range(len(LABEL_CODES))), "flag_meanings": " ".join(
-                x.replace(" ", "_") for x in LABEL_CODES)} if name == "label" else {}
-            g.create_array(name, shape=tuple(sizes[d] for d in dims), chunks=tuple(chunk[d] for d in dims),
-                           dtype=dtype, fill_value=fill,
-                           attributes={"_ARRAY_DIMENSIONS": list(dims), "units": units, "description": text, **extra})
-        zarr.consolidate_metadata(self.path)
-
-    def attrs(self) -> dict:
-        import zarr
-        return dict(zarr.open_group(self.path, mode="r").attrs)
-
-    def update_attrs(self, **attrs) -> None:
-        import zarr
-        zarr.open_group(self.path, mode="r+").attrs.update(attrs)
-        zarr.consolidate_metadata(self.path)
-
-    def done(self) -> np.ndarray:
-        """(branch..., y, x) bool: points whose tile was written completely."""
-        import zarr
-        return zarr.open_group(self.path, mode="r")["done"][:]
-
-    def write(self, ys: slice, xs: slice, result: dict) -> None:
-        import xarray as xr
-        lead = (slice(None),) if len(self.branches) > 1 else (0,)
-        data = {k: (self._dims(k), np.asarray(v)[lead]) for k, v in result.items()}
-        region = {self.y[0]: ys, self.x[0]: xs}
-        if len(self.branches) > 1:
-            region["branch"] = slice(None)
-        xr.Dataset(data).to_zarr(self.path, region=region, mode="r+", consolidated=False)
-        done = np.ones(data["label"][1].shape, bool)
-        xr.Dataset({"done": (self.dims, done)}).to_zarr(self.path, region=region, mode="r+", consolidated=False)
-
-    def load(self):
-        """The store as an xarray Dataset held in memory."""
-        import xarray as xr
-        with xr.open_zarr(self.path, chunks=None, consolidated=True) as ds:
-            return ds.load()

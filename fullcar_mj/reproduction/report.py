@@ -11,8 +11,8 @@ from pathlib import Path
 
 import numpy as np
 
-from . import output
-from . import figures
+from ..shell import output
+from ..shell import figures
 from .claims import (BAND_GAP_DEG, CLAIM_HEADER, NONPERIODIC, bands, bifurcation_rows, claims_for,
                      describe_bifurcation, format_bands, read_csv)
 from .stages import FIDELITY_NOTES, REPORT_ORDER, ROOT, STAGES, npz_meta

@@ -25,7 +25,7 @@ import numpy as np
 from tqdm import tqdm
 
 from ..model import (DEFAULT_STEPS_PER_PERIOD, KINEMATICS, MAX_STEPS_PER_PERIOD, MODEL_PATH, PARAM_RANGES, ROAD_RANGES,
-                     DivergenceError, JobFailed, ParameterError, Params, Road, base_model)
+                     DivergenceError, JobFailed, ParameterError, Params, Road, base_model, with_value)
 from . import output
 
 #: upper bounds of counts and durations (beyond them a run would not end in a human lifetime or
@@ -325,10 +325,7 @@ def scan_runs(param: str, values: np.ndarray, params: Params, road: Road) -> lis
     runs = []
     for v in values:
         try:
-            if param in ROAD_RANGES:
-                runs.append((params, road.replace(**{param: v})))
-            else:
-                runs.append((params.replace(**{param: v}), road))
+            runs.append(with_value(params, road, param, v))
         except ParameterError as e:
             raise ParameterError(f"--param {param}", float(v), e.allowed) from None
     return runs

@@ -25,7 +25,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import hashlib
 import os
 import time
 from pathlib import Path
@@ -37,9 +36,9 @@ from analysis.sections import stroboscopic
 from analysis.validate import number
 
 from ..engine import Trajectory, simulate
-from ..model import COORDINATES, KINEMATICS, UNITS, ParameterError, Params, Road, timestep_for
+from ..model import COORDINATES, KINEMATICS, UNITS, ParameterError, Params, Road, sha256_of, timestep_for
 from . import cli, output, rerun_log
-from .exponents import WOLF_EVERY, wolf_per_coordinate
+from ..studies.exponents import WOLF_EVERY, wolf_per_coordinate
 
 FROM = "--from"
 #: where a recording's step count starts: the rest state at t = 0 (every job's start)
@@ -196,14 +195,6 @@ class Source:
                     steps_per_period=self.sampling.steps_per_period, source=self.description)
 
 
-def sha256(path) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()
-
-
 def open_source(path) -> Source:
     """The recording at `path`, checked: ours, complete, with road, params, kinematics and
     sampling that agree with its data; else a one-line ParameterError naming --from."""
@@ -243,7 +234,7 @@ def open_source(path) -> Source:
     probe = np.unique(np.linspace(0, n - 1, min(n, 64)).astype(int))
     if np.max(np.abs(rec.road[probe] - road.heights(rec.t[probe]))) > 1e-12:
         raise bad("its road heights are not those of its stated road")
-    desc = dict(path=str(path.resolve()), sha256=sha256(path), job=meta.get("job"), command=meta.get("command"),
+    desc = dict(path=str(path.resolve()), sha256=sha256_of(path), job=meta.get("job"), command=meta.get("command"),
                 created=meta.get("created"), sampling=dataclasses.asdict(sampling))
     return Source(path=path, t=rec.t, q=rec.q, qdot=rec.qdot, road=rec.road, params=params, road_spec=road,
                   kinematics=meta["kinematics"], sampling=sampling, description=desc)
@@ -356,23 +347,24 @@ def wolf_samples(src: Source, transient: float, duration: float):
     return src.t[j], src.q[j], nt * road.period
 
 
-def wolf(src: Source, transient: float, duration: float, *, progress=None) -> tuple[dict, dict]:
+def wolf(src: Source, transient: float, duration: float, *, paper_bits: dict | None = None, progress=None
+         ) -> tuple[dict, dict]:
     """Wolf et al. per coordinate over t = transient .. transient + duration from the recording:
-    jobs.exponents.wolf_per_coordinate on the samples the lyapunov job would simulate."""
+    studies.exponents.wolf_per_coordinate on the samples the lyapunov job would simulate."""
     t, q, start = wolf_samples(src, transient, duration)
-    return wolf_per_coordinate(t, q, src.road_spec.period, start, progress=progress)
+    return wolf_per_coordinate(t, q, src.road_spec.period, start, paper_bits=paper_bits, progress=progress)
 
 
-def wolf_job(parser, args, argv, *, module: str = "fullcar_mj.lyapunov") -> int:
+def wolf_job(parser, args, argv, *, paper_bits: dict, module: str = "fullcar_mj.lyapunov") -> int:
     """lyapunov --from FILE: Wolf per coordinate from the recording (nothing simulated), written to
-    --out/lyapunov.json with the recording's road, parameters and `source`."""
+    --out/lyapunov.json with the recording's road, parameters and `source`, next to paper_bits."""
     src = from_args(parser, argv, args, extra=LYAPUNOV_SIMULATION)
     t, q, start = wolf_samples(src, args.transient, args.duration)
     out = output.claim(args.out, ("lyapunov.json", "lyapunov.png"))
     t0 = time.perf_counter()
     bar = cli.progress(len(COORDINATES), "Wolf per coordinate (from the recording)", "signal")
     try:
-        res, settings = wolf_per_coordinate(t, q, src.road_spec.period, start, progress=bar.update)
+        res, settings = wolf_per_coordinate(t, q, src.road_spec.period, start, paper_bits=paper_bits, progress=bar.update)
     finally:
         bar.close()
     meta = output.metadata(command=output.command_line(module, argv), job="lyapunov", transient_s=args.transient,

@@ -1,6 +1,6 @@
 """Periodic orbits of the car: branches continued in one parameter with their stability and
-bifurcations (analysis.continuation on the engine's ParameterTangent), the orbits' amplitudes, and
-the table of bifurcation points.
+bifurcations (analysis.continuation on the engine's ParameterTangent) and the table of bifurcation
+points (their amplitudes over one turn: engine.orbit_amplitudes).
 """
 
 from __future__ import annotations
@@ -13,9 +13,8 @@ import numpy as np
 from analysis.continuation import Branch, continuation, switch_period_doubling
 from analysis.validate import integer
 
-from ..engine import ParameterTangent, callback, strobe
-from ..engine.batch import batch_of
-from ..model import ParameterError, Params, Road, public_from_qpos, qpos_from_public, timestep_for
+from ..engine import ParameterTangent, strobe
+from ..model import ParameterError, Params, Road
 
 KINDS = ("fold", "period-doubling", "neimark-sacker", "branch-point")
 TABLE_HEADER = ["kind", "param", "value", "mu_re", "mu_im", "abs_mu", "torus_freq_hz", "branch_period"]
@@ -107,26 +106,6 @@ def branches(params: Params, road: Road, param: str, start: float, stops, x0, *,
                         progress(child)
             level = nxt
     return out
-
-
-def amplitudes(params: Params, road: Road, param: str, values, X, periods, *, kinematics="paper",
-               steps_per_period=None, threads=0, model_path=None) -> np.ndarray:
-    """max|x_i| over one turn of each orbit (values (n,), states X (n, 14), orbit periods (n,)),
-    every RK4 step: the quantity of Fig. 3. All orbits in one batch."""
-    runs = [at(params, road, param, v) for v in values]
-    dts = [timestep_for(p, r, steps_per_period) for p, r in runs]
-    spp = int(round(runs[0][1].period / dts[0]))
-    b = batch_of([(p, r, kinematics, dt) for (p, r), dt in zip(runs, dts)], threads=threads, model_path=model_path)
-    X = np.asarray(X, float)
-    b.bind("qpos")[:], b.bind("qvel")[:], b.bind("time")[:] = qpos_from_public(X[:, :7]), qpos_from_public(X[:, 7:]), 0.0
-    amp = np.zeros((len(X), 7))
-    periods = np.asarray(periods, int)
-    with callback.installed():
-        for p in range(int(periods.max())):
-            ids = np.flatnonzero(periods > p)
-            q = public_from_qpos(b.rollout(spp, record=("qpos",), ids=ids)["qpos"])
-            amp[ids] = np.maximum(amp[ids], np.abs(q).max(axis=1))
-    return amp
 
 
 def table(brs: list[Branch], param: str) -> list[list]:

@@ -69,7 +69,7 @@ def _direction(d: str) -> str:
 
 def sweep_claims(folder: Path) -> list[Claim]:
     """Section 3: every jump and region of paper.FEATURES, from the sweep's comparison.csv (found by
-    jobs.sweep_tables.comparison_rows on the computed response), with the nearest found feature for
+    reproduction.sweep_tables.comparison_rows on the computed response), with the nearest found feature for
     the ones not found."""
     meta = npz_meta(folder / "sweep.npz")
     s = meta["settings"]
@@ -227,7 +227,7 @@ def lyapunov_claims(folder: Path) -> list[Claim]:
 
 def wolf_claims(folder: Path) -> list[Claim]:
     """Section 4: the seven Wolf exponents (bits/s) against the study over Wolf's settings
-    (fullcar_mj.wolfstudy; jobs.wolf_claims.wolf_rows gives each row and its status)."""
+    (fullcar_mj.wolfstudy; reproduction.wolf_claims.wolf_rows gives each row and its status)."""
     summary = json.loads((folder / "wolfstudy.json").read_text())
     return [Claim("Sec. 4", *row) for row in summary["rows"]]
 

@@ -39,12 +39,13 @@ from matplotlib.colors import to_rgb
 
 from analysis.recording import BIFURCATION, BRANCHES, CHAOSMAP, MARKER, META, POINCARE, PROPERTY, STATE, WORLD
 
-from ..model import COORDINATES, CORNERS, UNITS, ParameterError, base_model
+from ..model import COORDINATES, CORNERS, UNITS, ParameterError, base_model, unit_of
+from ..model.chassis import body_quaternion_xyzw, rotation_matrices
 from . import output
 from .cli import Text, option
 from .figures import LABEL_COLORS, UNRESOLVED_COLOR
 from .output import replacing, to_json
-from .scan import LABEL_CODES, axis_units
+from ..studies.scan import LABEL_CODES
 
 APPLICATION_ID = "fullcar_mj"
 
@@ -146,28 +147,6 @@ def write_metadata(rec: rr.RecordingStream, meta: dict, *, name: str | None = No
 
 
 # ----------------------------------------------------------------------------- geometry
-
-
-def body_quaternion_xyzw(phi, theta) -> np.ndarray:
-    """Rotation of the chassis as rerun quaternions (x, y, z, w), shape (N, 4).
-
-    MuJoCo composes the chassis joints pitch (hinge y) then roll (hinge x about the pitched frame),
-    R = Ry(theta) Rx(phi), i.e. q = q_y(theta) * q_x(phi) = (w, x, y, z) =
-    (cos t cos p, cos t sin p, sin t cos p, -sin t sin p) with t = theta/2, p = phi/2.
-    """
-    p, t = np.asarray(phi, float) / 2, np.asarray(theta, float) / 2
-    cp, sp, ct, st = np.cos(p), np.sin(p), np.cos(t), np.sin(t)
-    return np.stack([ct * sp, st * cp, -st * sp, ct * cp], axis=-1)
-
-
-def rotation_matrices(phi, theta) -> np.ndarray:
-    """R = Ry(theta) Rx(phi), shape (N, 3, 3)."""
-    phi, theta = np.asarray(phi, float), np.asarray(theta, float)
-    cp, sp, ct, st = np.cos(phi), np.sin(phi), np.cos(theta), np.sin(theta)
-    z, o = np.zeros_like(phi), np.ones_like(phi)
-    Ry = np.stack([np.stack([ct, z, st], -1), np.stack([z, o, z], -1), np.stack([-st, z, ct], -1)], -2)
-    Rx = np.stack([np.stack([o, z, z], -1), np.stack([z, cp, -sp], -1), np.stack([z, sp, cp], -1)], -2)
-    return Ry @ Rx
 
 
 def scene_geometry(params) -> dict:
@@ -388,14 +367,14 @@ def log_branches(rec: rr.RecordingStream, values, amplitude, stable, specials, p
 def log_chaosmap(rec: rr.RecordingStream, x, y, lambda1, label, period, *, branches=("none",),
                  root: str = CHAOSMAP) -> None:
     """A 2-D chaos map (fullcar_mj.chaosmap): x, y = (name, values); lambda1, label (codes of
-    jobs.scan.LABEL_CODES), period: (branches, ny, nx). Per branch, the grid points (x_i, y_j) at
+    studies.scan.LABEL_CODES), period: (branches, ny, nx). Per branch, the grid points (x_i, y_j) at
     ``/chaosmap/label[_<branch>]/points`` coloured by label (as map.png) and at
     ``/chaosmap/lambda1[_<branch>]/points`` coloured by lambda1 (blue < 0 < red), each point with
     its label, period and lambda1 as text; row-major (y outer, x inner). Also sends the blueprint."""
     (xname, xs), (yname, ys) = x, y
     gx, gy = np.meshgrid(np.asarray(xs, float), np.asarray(ys, float))
     xy = np.stack([gx.ravel(), gy.ravel()], axis=1)
-    axes = (f"{xname} [{axis_units(xname)}]", f"{yname} [{axis_units(yname)}]")
+    axes = (f"{xname} [{unit_of(xname)}]", f"{yname} [{unit_of(yname)}]")
     palette = {name: tuple(int(255 * c) for c in to_rgb(LABEL_COLORS.get(name, "#bbbbbb"))) for name in LABEL_CODES}
     unresolved = tuple(int(255 * c) for c in to_rgb(UNRESOLVED_COLOR))
     # one colour scale for every branch, the one the text names

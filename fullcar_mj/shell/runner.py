@@ -3,7 +3,7 @@ or on Dask distributed -- a LocalCluster started here, or an existing cluster (-
 
 The only module of the project that imports dask/distributed, and only when a cluster is asked
 for: `python -m fullcar_mj.bifurcate` without --scheduler never loads it. A task is a module-level
-function of jobs.scan and plain data; a worker builds its own mujoco.batch and installs the
+function of studies.scan and plain data; a worker builds its own mujoco.batch and installs the
 compiled callback in its own process (neither travels). Task keys are deterministic (the job's
 settings fingerprint and the tile index), so a retried or a resubmitted tile is the same task; a
 tile whose worker died is run again by the scheduler, with bit-identical results.

@@ -20,7 +20,6 @@ from ..engine import FD_EPS, LockstepPeriodMaps, MujocoTangent, period_map
 from ..engine.settle import SettleWatch
 from ..model import COORDINATES, ParameterError, Params, Road, describe, initial_state
 from ..reference import OdeTangent
-from . import paper
 
 #: Wolf settings (docs/lyapunov.md): the series is sampled every WOLF_EVERY RK4 steps (16 samples per
 #: period at the default 128 steps), embedded in WOLF_DIM dimensions with delay T/4, and evolved for
@@ -138,11 +137,12 @@ def label_values(points: np.ndarray, lambda1: np.ndarray, stderr: np.ndarray, fa
     return np.array(labels), period
 
 
-def wolf_per_coordinate(t, q, period: float, start: float, *, progress: Callable[[int], None] | None = None
-                        ) -> tuple[dict, dict]:
+def wolf_per_coordinate(t, q, period: float, start: float, *, paper_bits: dict | None = None,
+                        progress: Callable[[int], None] | None = None) -> tuple[dict, dict]:
     """Wolf et al.'s estimate from each coordinate's time series q (N, 7) sampled uniformly at t
-    (N,), over t >= start, next to the paper's value (WOLF_DIM dimensions, delay a quarter of the
-    forcing period, evolution one period; docs/lyapunov.md). Returns (per coordinate, settings)."""
+    (N,), over t >= start (WOLF_DIM dimensions, delay a quarter of the forcing period, evolution
+    one period; docs/lyapunov.md), next to paper_bits[coordinate] where given (the paper's values,
+    which the caller holds). Returns (per coordinate, settings)."""
     t, q = np.asarray(t, float), np.asarray(q, float)
     sel = t >= start - 1e-9
     dt = float(np.median(np.diff(t)))
@@ -150,15 +150,18 @@ def wolf_per_coordinate(t, q, period: float, start: float, *, progress: Callable
     settings = dict(sample_dt_s=dt, dim=WOLF_DIM, tau_samples=max(1, per // 4), evolve_samples=per,
                     window_s=[float(t[sel][0]), float(t[-1])], samples=int(sel.sum()),
                     max_scale="0.1 x peak-to-peak", min_scale="1e-3 x peak-to-peak", max_angle_rad=0.3)
+    def quoted(name):
+        return {} if paper_bits is None else {"paper_bits": paper_bits[name]}
+
     out = {}
     for j, name in enumerate(COORDINATES):
         try:
             w = wolf(q[sel, j], dt, dim=WOLF_DIM, tau=settings["tau_samples"], evolve=per)
             out[name] = dict(lambda1_bits=w.lambda1_bits, stderr_bits=w.stderr_bits, lambda1=w.lambda1,
-                             stderr=w.stderr, paper_bits=paper.WOLF_BITS[name], reason=w.reason)
+                             stderr=w.stderr, **quoted(name), reason=w.reason)
         except ValueError as e:  # e.g. a constant signal (a coordinate that is not excited)
             out[name] = dict(lambda1_bits=None, stderr_bits=None, lambda1=None, stderr=None,
-                             paper_bits=paper.WOLF_BITS[name], reason=str(e))
+                             **quoted(name), reason=str(e))
         if progress is not None:
             progress(1)
     return out, settings
