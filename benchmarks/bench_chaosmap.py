@@ -13,6 +13,7 @@ in-process mujoco.batch, and 2 workers against 1, measured in one run and printe
 3. the same on a LocalCluster of 1 worker.
 Targets (issue): cluster overhead <= 10 % (2 / 1 >= 0.9 in points per second), 2 workers >= 1.7 x 1.
 The numbers of 1-3 are checked to be identical (labels, periods) and lambda1 equal to 1e-12.
+The rows also go into docs/benchmarks.md (benchmarks/record.py; --no-record: print only).
 """
 
 from __future__ import annotations
@@ -25,6 +26,8 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+import record  # noqa: E402  (first: the run's steal measurement starts here)
 
 import numpy as np  # noqa: E402
 
@@ -76,6 +79,7 @@ def main() -> int:
     ap.add_argument("--keep", type=int, default=100)
     ap.add_argument("--lyapunov-periods", type=int, default=400)
     ap.add_argument("--threads", type=int, default=2, help="threads of the in-process batch (default 2)")
+    record.add_argument(ap)
     args = ap.parse_args()
     xs = np.arange(args.nx) * (360.0 / args.nx)
     ys = 3.0 + 0.2 * np.arange(args.ny)
@@ -95,6 +99,8 @@ def main() -> int:
     wall_batch, cpu_batch = time.perf_counter() - t, time.process_time() - c
     print(f"1. in process, one batch of {n} points on {args.threads} threads: {wall_batch:.1f} s "
           f"= {n / wall_batch:.2f} points/s; {cpu_batch:.1f} CPU s (= {cpu_batch / wall_batch:.2f} cores obtained)")
+    rows = [(f"in process, one batch, {args.threads} threads", "-", f"{wall_batch:.1f} s", f"{n / wall_batch:.2f}",
+             f"{cpu_batch:.1f}", f"{cpu_batch / wall_batch:.2f}")]
 
     shape = scan.tile_shape(len(xs), len(ys), args.tile_points, "none", True)
     tasks = {}
@@ -120,6 +126,8 @@ def main() -> int:
                   f"(~{wall * workers / len(tasks):.1f} s each): start {start:.1f} s, tiles {wall:.1f} s = "
                   f"{n / wall:.2f} points/s; workers' CPU {cpu:.1f} s (= {cpu / wall:.2f} cores obtained); "
                   "same labels and lambda1 as 1.")
+            rows.append((f"LocalCluster, {workers} worker(s), {len(tasks)} tiles of {shape[0]} x {shape[1]}",
+                         f"{start:.1f} s", f"{wall:.1f} s", f"{n / wall:.2f}", f"{cpu:.1f}", f"{cpu / wall:.2f}"))
     print(f"cluster (2 workers) / one in-process batch ({args.threads} threads), points per second: "
           f"{wall_batch / walls[2]:.3f}  (target >= 0.9: overhead <= 10 %); per CPU second: "
           f"{cpu_batch / cpus[2]:.3f}")
@@ -127,6 +135,13 @@ def main() -> int:
           f"{cpus[2] / walls[2]:.2f} vs {cpus[1] / walls[1]:.2f}; load average now {os.getloadavg()[0]:.1f}")
     print("(on a shared machine the wall ratios measure the cores the other processes left; the CPU-second "
           "ratio is the runner's own overhead)")
+    record.record("bench_chaosmap", rows, ("run", "start", "tiles", "points/s", "CPU s", "cores obtained"),
+                  enabled=not args.no_record,
+                  note=f"{len(xs)} x {len(ys)} = {n} points (alpha x f), {args.periods} periods from rest. "
+                       f"Cluster (2 workers) / in-process batch, points per second: {wall_batch / walls[2]:.3f} "
+                       f"(target >= 0.9), per CPU second: {cpu_batch / cpus[2]:.3f}; 2 workers / 1 worker, "
+                       f"points per second: {walls[1] / walls[2]:.3f} (target >= 1.7). Labels identical, lambda1 "
+                       "within 1e-12 in all three.")
     return 0
 
 

@@ -2,6 +2,8 @@
 
     python benchmarks/bench_core.py            # everything, including the default bifurcate run
     python benchmarks/bench_core.py --quick    # skip the ~1 minute bifurcate run
+    python benchmarks/bench_core.py --no-record  # print only (by default the result also goes
+                                                 # into docs/benchmarks.md, benchmarks/record.py)
 
 Single-simulation rates use mujoco.mj_step(m, d, nstep) (the loop runs in C) on one thread; the
 pure-Python callback is the same force law in scalar Python (checked against the C callback first).
@@ -19,6 +21,8 @@ import subprocess
 import sys
 import tempfile
 import time
+
+import record  # first: the run's steal measurement starts here (benchmarks/record.py)
 
 import mujoco
 import mujoco.batch
@@ -120,6 +124,7 @@ def batch_rate(m, nsim, nthread, nstep, with_callback=True) -> float:
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--quick", action="store_true", help="skip the default bifurcate run")
+    record.add_argument(ap)
     args = ap.parse_args()
     p, road = fc.Params(), fc.Road(alpha=58.0)
     m = build_model(p, road, visual=False)  # the model simulate/strobe step (geoms only draw)
@@ -156,6 +161,19 @@ def main() -> None:
           f"({sol.sol.nfev / t_ode / 1e3:.1f} k rhs/s); MuJoCo + C callback: {sim_c:6.1f} sim-s/s "
           f"= {sim_c / (20.0 / t_ode):.0f}x")
     del c
+    rows = [
+        ("one simulation, one thread: no callback (free fall)", f"{r_none / 1e3:.1f} k steps/s", ""),
+        ("one simulation, one thread: C callback", f"{r_c / 1e3:.1f} k steps/s",
+         f"cost over none {100 * (r_none / r_c - 1):.1f} %"),
+        ("one simulation, one thread: pure-Python callback", f"{r_py / 1e3:.1f} k steps/s",
+         f"C {r_c / r_py:.1f} x faster"),
+        ("time in the callback per step, C / Python", f"{cost_c * 1e9:.0f} ns / {cost_py * 1e9:.0f} ns",
+         f"{cost_py / max(cost_c, 1e-12):.0f} x"),
+        ("C callback with the bindings' clock as mjcb_time", f"{best['C, clock'] / 1e3:.1f} k steps/s",
+         f"timer off {r_c / best['C, clock']:.2f} x faster"),
+        ("analytic ODE, solve_ivp DOP853 rtol 1e-10", f"{20.0 / t_ode:.2f} sim-s/s",
+         f"MuJoCo + C callback {sim_c:.1f} sim-s/s = {sim_c / (20.0 / t_ode):.0f} x"),
+    ]
 
     print("\nmujoco.batch, 72 simulations, best of 3 interleaved runs:")
     rates = {k: 0.0 for k in ("none1", "c1", "c2")}
@@ -168,6 +186,13 @@ def main() -> None:
           f"{100 * (rates['none1'] / rates['c1'] - 1):5.1f} %")
     print(f"  2 threads, C callback  {rates['c2'] / 1e3:8.1f} k sim-steps/s   speed-up over 1 thread "
           f"{rates['c2'] / rates['c1']:4.2f}x")
+    rows += [
+        ("mujoco.batch, 72 simulations, 1 thread, no callback", f"{rates['none1'] / 1e3:.1f} k sim-steps/s", ""),
+        ("mujoco.batch, 72 simulations, 1 thread, C callback", f"{rates['c1'] / 1e3:.1f} k sim-steps/s",
+         f"cost over none {100 * (rates['none1'] / rates['c1'] - 1):.1f} %"),
+        ("mujoco.batch, 72 simulations, 2 threads, C callback", f"{rates['c2'] / 1e3:.1f} k sim-steps/s",
+         f"{rates['c2'] / rates['c1']:.2f} x 1 thread"),
+    ]
 
     if not args.quick:
         with tempfile.TemporaryDirectory() as tmp:
@@ -179,6 +204,10 @@ def main() -> None:
         steps = 360 * 300 * 128
         print(f"\ndefault `python -m fullcar_mj.bifurcate` (360 values x 300 periods x 128 steps = "
               f"{steps / 1e6:.1f} M steps): {wall:.1f} s wall, {steps / wall / 1e3:.0f} k steps/s")
+        rows.append(("default `python -m fullcar_mj.bifurcate` (360 values x 300 periods)", f"{wall:.1f} s",
+                     f"{steps / wall / 1e3:.0f} k steps/s"))
+    record.record("bench_core", rows, ("quantity", "value", "ratio"), enabled=not args.no_record,
+                  note=None if not args.quick else "(`--quick`: the default `bifurcate` run skipped)")
 
 
 if __name__ == "__main__":

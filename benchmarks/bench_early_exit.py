@@ -14,6 +14,7 @@
 
 Each line also gives the simulation steps done (every mujoco.batch call, the early-exit checks
 included) and their ratio: the work saved, which does not depend on how busy the machine is.
+The rows also go into docs/benchmarks.md (benchmarks/record.py; --no-record: print only).
 """
 
 from __future__ import annotations
@@ -28,6 +29,8 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 os.environ.setdefault("FULLCAR_NO_PROGRESS", "1")
+
+import record  # noqa: E402  (first: the run's steal measurement starts here)
 
 import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
@@ -75,7 +78,7 @@ def timed(fn):
     return time.perf_counter() - t, StepCount.steps - n, out
 
 
-def bench_bifurcate(threads: int) -> None:
+def bench_bifurcate(threads: int) -> list:
     with tempfile.TemporaryDirectory() as d:
         runs = {}
         for name, extra in (("early exit", []), ("full", ["--no-early-exit"])):
@@ -92,6 +95,9 @@ def bench_bifurcate(threads: int) -> None:
               f"(target >= 1.5 x, <= 30 s); steps simulated (checks included) {n0 / 1e6:.2f} M and {n1 / 1e6:.2f} M "
               f"= {n0 / n1:.2f} x; {int(stopped.sum())} of {len(k1)} values stopped; stopped values within "
               f"{diff:.1e}, the others bit-identical: {same}")
+    return [("default `bifurcate` (360 values x 300 periods)", f"{w0:.1f} s",
+             f"{w1:.1f} s ({int(stopped.sum())} of {len(k1)} stop; within {diff:.1e}, the rest bit-identical: {same})",
+             f"{w0 / w1:.2f} x ({n0 / n1:.2f} x)", ">= 1.5 x, <= 30 s")]
 
 
 def sweep_pair(settings: dict, threads: int):
@@ -101,12 +107,15 @@ def sweep_pair(settings: dict, threads: int):
     return (w0, n0), (w1, n1), fast, full
 
 
-def bench_sweeps(threads: int, slice_dwells: int) -> None:
+def bench_sweeps(threads: int, slice_dwells: int) -> list:
     s = dict(fmin=2.5, fmax=6.0, df=0.01, dwell=20.0, dt=1e-3)
     (w0, n0), (w1, n1), fast, full = sweep_pair(s, threads)
     print(f"default sweep (2.5-6 Hz, df 0.01 Hz, 20 s per step): full {w0:.1f} s, early exit {w1:.1f} s = "
           f"{w0 / w1:.2f} x (steps {n0 / n1:.2f} x); {int((fast.stopped < full.stopped).sum())} of "
           f"{fast.stopped.size} dwells stopped; amplitudes within {np.max(np.abs(fast.amp - full.amp)):.1e}")
+    rows = [(f"default sweep ({int((fast.stopped < full.stopped).sum())} of {fast.stopped.size} dwells stop)",
+             f"{w0:.1f} s", f"{w1:.1f} s (amplitudes within {np.max(np.abs(fast.amp - full.amp)):.1e})",
+             f"{w0 / w1:.2f} x ({n0 / n1:.2f} x)", "-")]
     p = paper.SWEEP_PROTOCOL
     grid = frequency_grid(p["fmin"], p["fmax"], p["df"])
     per_dwell = {"full": [], "early exit": []}
@@ -125,11 +134,20 @@ def bench_sweeps(threads: int, slice_dwells: int) -> None:
         print(f"  {f0:5.2f} Hz: full {w0 / n:.3f} s per dwell, early exit {w1 / n:.3f} s = {w0 / w1:.2f} x "
               f"(steps {n0 / n1:.2f} x); {int((fast.stopped < full.stopped).sum())} of {n} stopped; amplitudes "
               f"within {np.max(np.abs(fast.amp - full.amp)):.1e}")
+        rows.append((f"paper slice at {f0:g} Hz ({slice_dwells} dwells each way; "
+                     f"{int((fast.stopped < full.stopped).sum())} of {n} stop)", f"{w0 / n:.3f} s a dwell",
+                     f"{w1 / n:.3f} s a dwell", f"{w0 / w1:.2f} x ({n0 / n1:.2f} x)", "-"))
+    ext = {}
     for name, cost in per_dwell.items():
         total = 2 * float(np.sum(np.interp(grid, SLICE_FREQUENCIES, cost)))
         work = 2 * float(np.sum(np.interp(grid, SLICE_FREQUENCIES, steps_per_dwell[name])))
         print(f"  extrapolated paper preset, {name}: {total / 60:.1f} min, {work / 1e9:.2f} G steps" +
               (" (target <= 25 min)" if name == "early exit" else ""))
+        ext[name] = (total, work)
+    (t0, s0), (t1, s1) = ext["full"], ext["early exit"]
+    rows.append(("paper preset, extrapolated from the slices", f"{t0 / 60:.1f} min, {s0 / 1e9:.2f} G steps",
+                 f"{t1 / 60:.1f} min, {s1 / 1e9:.2f} G steps", f"{t0 / t1:.2f} x ({s0 / s1:.2f} x)", "<= 25 min"))
+    return rows
 
 
 def main() -> int:
@@ -139,12 +157,16 @@ def main() -> int:
     ap.add_argument("--skip-sweep", action="store_true")
     ap.add_argument("--skip-bifurcate", action="store_true")
     ap.add_argument("--slice", type=int, default=20, help="dwells per paper-preset slice (default 20)")
+    record.add_argument(ap)
     args = ap.parse_args()
     print(f"cores: {os.cpu_count()}, threads: {args.threads or 'all'}")
+    rows = []
     if not args.skip_bifurcate:
-        bench_bifurcate(args.threads)
+        rows += bench_bifurcate(args.threads)
     if not args.skip_sweep:
-        bench_sweeps(args.threads or 2, args.slice)
+        rows += bench_sweeps(args.threads or 2, args.slice)
+    record.record("bench_early_exit", rows, ("run", "without early exit", "with", "ratio (steps)", "target"),
+                  enabled=not args.no_record and bool(rows))
     return 0
 
 

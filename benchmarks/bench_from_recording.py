@@ -16,6 +16,7 @@ At alpha = 58 deg (the paper's chaotic case, 128 RK4 steps a period), in one run
 Prints the one-time cost of recording, both times (from the recording: reading and checking the
 file, then the analysis), the ratio from-recording / simulate, the file sizes, and whether both
 ways give identical arrays (they must).
+The rows also go into docs/benchmarks.md (benchmarks/record.py; --no-record: print only).
 """
 
 from __future__ import annotations
@@ -25,6 +26,8 @@ import os
 import tempfile
 import time
 from pathlib import Path
+
+import record as bench_record  # first: the run's steal measurement starts here (benchmarks/record.py)
 
 import numpy as np
 
@@ -81,6 +84,7 @@ def main() -> None:
     p.add_argument("--transient", type=int, default=640)
     p.add_argument("--wolf", default="200,500", help="Wolf window start,stop [s] (default 200,500)")
     p.add_argument("--out", default=None, help="folder for the recordings (default: a temporary folder)")
+    bench_record.add_argument(p)
     a = p.parse_args()
     os.environ.setdefault("FULLCAR_NO_PROGRESS", "1")
     start, stop = (float(x) for x in a.wolf.split(","))
@@ -93,7 +97,14 @@ def main() -> None:
               f"{r['simulate']:7.2f} s   from the recording {r['from_recording']:7.3f} s (reading it "
               f"{r['read']:.3f} s)   "
               f"ratio {r['from_recording'] / r['simulate']:.3f}   identical: {r['identical']}")
-    print("  Wolf [bits/s]: " + ", ".join(f"{k} {v:.3f}" for k, v in rows[1]["bits"].items() if v is not None))
+    bits = ", ".join(f"{k} {v:.3f}" for k, v in rows[1]["bits"].items() if v is not None)
+    print("  Wolf [bits/s]: " + bits)
+    bench_record.record("bench_from_recording", [
+        (r["what"], f"{r['record']:.2f} s ({r['size'] / 1e6:.1f} MB)", f"{r['simulate']:.2f} s",
+         f"{r['from_recording']:.3f} s (reading it {r['read']:.3f} s)", f"{r['from_recording'] / r['simulate']:.3f}",
+         str(r["identical"])) for r in rows],
+        ("analysis", "record once", "simulate again", "from the recording", "ratio", "identical arrays"),
+        enabled=not a.no_record, note=f"Wolf [bits/s]: {bits}.")
 
 
 if __name__ == "__main__":

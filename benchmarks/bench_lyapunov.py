@@ -12,6 +12,7 @@
    the stderr of one value is then ~0.01-0.03 1/s, enough to separate chaos, lambda1 ~ 0.1-0.2,
    from periodic responses, lambda1 < -0.1; see docs/lyapunov.md).
 Also reported: simulation steps per second (steps of all simulations together).
+The rows also go into docs/benchmarks.md (benchmarks/record.py; --no-record: print only).
 """
 
 from __future__ import annotations
@@ -23,6 +24,8 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+import record  # noqa: E402  (first: the run's steal measurement starts here)
 
 import numpy as np  # noqa: E402
 
@@ -37,9 +40,11 @@ def main() -> int:
     ap.add_argument("--scan-transient", type=float, default=62.5)
     ap.add_argument("--scan-duration", type=float, default=125.0)
     ap.add_argument("--skip-point", action="store_true")
+    record.add_argument(ap)
     args = ap.parse_args()
     print(f"cores: {os.cpu_count()}, threads: {args.threads or 'all'}, mujoco batch, RK4 128 steps/period")
     p = fc.Params()
+    rows = []
     if not args.skip_point:
         road = fc.Road(alpha=58.0)
         t = time.perf_counter()
@@ -48,6 +53,9 @@ def main() -> int:
         steps = 2 * 128 * 5440
         print(f"lambda1(alpha=58, 200 s + 1500 s): {r.lambda1:.4f} +- {r.stderr:.4f} 1/s "
               f"({r.lambda1_bits:.4f} bits/s) in {wall:.1f} s  [{steps / wall / 1e3:.0f} k sim-steps/s]")
+        rows.append(("lambda1 at alpha = 58 deg, 200 s + 1500 s (2 simulations x 5440 periods)", f"{wall:.1f} s",
+                     f"{steps / wall / 1e3:.0f} k",
+                     f"{r.lambda1:.4f} +- {r.stderr:.4f} 1/s ({r.lambda1_bits:.4f} bits/s)"))
     values = np.arange(float(args.values)) * (360.0 / args.values)
     roads = [fc.Road(alpha=a) for a in values]
     nt, n = int(round(args.scan_transient * 3.2)), int(round(args.scan_duration * 3.2))
@@ -59,6 +67,11 @@ def main() -> int:
           f"[{steps / wall / 1e3:.0f} k sim-steps/s]; median stderr {np.nanmedian(m.stderr):.4f} 1/s; "
           f"lambda1 > 0 beyond 2 stderr: {int(np.sum(m.lambda1 > 2 * m.stderr))} values; "
           f"failed: {int((~m.ok).sum())}")
+    rows.append((f"alpha scan, {len(values)} values x ({nt} + {n}) periods x 2 simulations, one batch",
+                 f"{wall:.1f} s", f"{steps / wall / 1e3:.0f} k",
+                 f"median stderr {np.nanmedian(m.stderr):.4f} 1/s; {int(np.sum(m.lambda1 > 2 * m.stderr))} values "
+                 f"lambda1 > 2 stderr; {int((~m.ok).sum())} failed"))
+    record.record("bench_lyapunov", rows, ("run", "wall", "sim-steps/s", "result"), enabled=not args.no_record)
     return 0
 
 

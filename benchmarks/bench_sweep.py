@@ -8,7 +8,8 @@ two threads) on a short grid, reports simulation steps per second (both simulati
 and extrapolates to the default and the paper presets: steps = (frequency steps + settle dwells)
 x 2 simulations x round(dwell/dt). The sweep's cost is all inside MuJoCo (per dwell, Python only
 sets the road and the step, and reduces the recorded second half), so the rate carries over; the
-measured rate is that of this machine under its present load.
+measured rate is that of this machine under its present load. The result also goes into
+docs/benchmarks.md (benchmarks/record.py; --no-record: print only).
 """
 
 from __future__ import annotations
@@ -16,6 +17,8 @@ from __future__ import annotations
 import argparse
 import os
 import time
+
+import record  # first: the run's steal measurement starts here (benchmarks/record.py)
 
 from fullcar_mj import sweep
 from fullcar_mj.engine.stepped_sine import SweepSettings, run_sweep
@@ -35,17 +38,23 @@ def main() -> None:
     p.add_argument("--dwells", type=int, default=12, help="frequency steps of the measurement (default 12)")
     p.add_argument("--dwell", type=float, default=5.0, help="seconds per step of the measurement (default 5)")
     p.add_argument("--threads", type=int, default=2, help="batch threads (default 2)")
+    record.add_argument(p)
     args = p.parse_args()
     measure(2, 2.0, args.threads)  # warm-up: model compile, callback load
     rate = measure(args.dwells, args.dwell, args.threads)
     print(f"cores: {os.cpu_count()}, load average: {', '.join(f'{x:.2f}' for x in os.getloadavg())}")
     print(f"sweep: {rate:,.0f} simulation steps/s (up + down, {args.threads} threads, dt = 1 ms)")
+    rows = [(f"short sweep, 3-6 Hz, {args.dwells} dwells of {args.dwell:g} s each way", f"{rate / 1e3:,.0f} k steps/s",
+             f"up + down, {args.threads} threads, dt = 1 ms")]
     for name, preset in sweep.PRESETS.items():
         s = SweepSettings(**{k: preset[k] for k in ("fmin", "fmax", "df", "dwell", "dt")})
         steps = (s.frequencies.size + s.settle) * 2 * s.nstep
         wall = steps / rate
         print(f"preset {name:8s}: {s.frequencies.size} steps x {s.dwell:g} s each way = {steps:.3g} "
               f"simulation steps -> about {wall:,.0f} s ({wall / 3600:.2f} h) here")
+        rows.append((f"preset `{name}`, predicted without early exit", f"{wall:,.0f} s ({wall / 60:.1f} min)",
+                     f"{s.frequencies.size} steps x {s.dwell:g} s each way = {steps:.3g} simulation steps"))
+    record.record("bench_sweep", rows, ("quantity", "value", "how"), enabled=not args.no_record)
 
 
 if __name__ == "__main__":
