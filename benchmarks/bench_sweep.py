@@ -52,7 +52,7 @@ def main() -> None:
         wall = steps / rate
         print(f"preset {name:8s}: {s.frequencies.size} steps x {s.dwell:g} s each way = {steps:.3g} "
               f"simulation steps -> about {wall:,.0f} s ({wall / 3600:.2f} h) here")
-        rows.append((f"preset `{name}`, predicted without early exit", f"{wall:,.0f} s ({wall / 60:.1f} min)",
+        rows.append((f"preset `{name}`, predicted at this rate", f"{wall:,.0f} s ({wall / 60:.1f} min)",
                      f"{s.frequencies.size} steps x {s.dwell:g} s each way = {steps:.3g} simulation steps"))
     record.record("bench_sweep", rows, ("quantity", "value", "how"), enabled=not args.no_record)
 
