@@ -35,7 +35,7 @@ from fullcar_mj.model import build_model, qpos_from_public
 
 
 def python_passive(p: fc.Params, road: fc.Road):
-    """mjcb_passive in pure Python: SPEC section 2, paper kinematics, MuJoCo dof order."""
+    """mjcb_passive in pure Python: docs/model.md's equations, paper kinematics, MuJoCo dof order."""
     c = ode.constants(p)
     Ks, ns, Ds = c.Ks.tolist(), c.ns.tolist(), c.Ds.tolist()
     Kt, nt, Dt = c.Kt.tolist(), c.nt.tolist(), c.Dt.tolist()

@@ -31,7 +31,7 @@ CHECKPOINT_STEPS = 10_000_000
 PRESETS = {
     # 351 steps of 20 s each way, 1.4e7 simulation steps
     "default": dict(fmin=2.5, fmax=6.0, df=0.01, dwell=20.0, dt=1e-3),
-    # SPEC section 4 / the paper's section 3: 9991 steps of 50 s each way, 1e9 simulation steps
+    # the paper's section 3 (docs/model.md, Experiments): 9991 steps of 50 s each way, 1e9 simulation steps
     "paper": paper.SWEEP_PROTOCOL,
 }
 

@@ -1,7 +1,7 @@
 <!--
   Nonlinear 7-degree-of-freedom full-vehicle model of
   Q. Zhu and M. Ishitobi, "Chaotic vibration of a nonlinear full-vehicle model",
-  Int. J. Solids and Structures 43 (2006) 747-759, as corrected in shared/SPEC.md.
+  Int. J. Solids and Structures 43 (2006) 747-759, as corrected in docs/model.md.
 
   The physics of the car only; models/scene.xml adds the ground, the light and the camera.
 
@@ -42,7 +42,7 @@
   <custom>
     <!-- marker: the callback acts only on models whose numeric 0 is "fullcar" with this format -->
     <numeric name="fullcar" data="2"/>
-    <!-- corner kinematics: 0 the paper's small-angle formula (SPEC 2), 1 rigid (from the sites) -->
+    <!-- corner kinematics: 0 the paper's small-angle formula (docs/model.md), 1 rigid (from the sites) -->
     <numeric name="kinematics" data="0"/>
     <!-- suspension springs F = K sgn(x)|x|^n with K = 100^(n-1) k: k [N/m] and n, front and rear -->
     <numeric name="k_sf" data="35000"/>

@@ -35,3 +35,22 @@ def test_every_link_and_image_of_the_readme_exists():
             if "://" in target:
                 continue
             assert (page.parent / target).exists(), f"{page.relative_to(ROOT)} links to missing {target}"
+
+
+def test_nothing_in_the_repository_points_outside_it():
+    """The project stands alone: no source, model, doc or report names a file outside the repository
+    (a specification or notes kept beside it), and no relative link of the docs leaves it."""
+    outside = re.compile("|".join((r"\.\./" + "shared", "shared/" + "SPEC", "SPEC" + r"\.md", "NOTES" + "-apis",
+                                   r"\bSPEC" + " (section|§)")))  # spelt in pieces: this file must pass itself
+    skip = {".git", ".venv", "build", "results", "__pycache__", ".pytest_cache"}
+    for path in sorted(ROOT.rglob("*")):
+        rel = path.relative_to(ROOT)
+        if skip & set(rel.parts) or not path.is_file() or path.suffix not in (".py", ".md", ".xml", ".c", ".h",
+                                                                               ".toml", ".cfg", ".txt", ""):
+            continue
+        text = path.read_text(errors="replace")
+        assert not outside.search(text), f"{rel} points outside the repository: {outside.search(text).group(0)}"
+        if path.suffix == ".md":
+            for target in re.findall(r"\]\(([^)#\s]+)(?:#[^)]*)?\)", text):
+                if "://" not in target:
+                    assert (path.parent / target).resolve().is_relative_to(ROOT), f"{rel} links outside: {target}"

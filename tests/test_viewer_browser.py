@@ -58,7 +58,7 @@ if not os.path.exists(CHROMIUM):
     CHROMIUM = shutil.which("chromium") or CHROMIUM
 RERUN = Path(sys.executable).parent / "rerun"
 VIEWPORT = {"width": 1600, "height": 900}
-#: software WebGL (no GPU here); see ../shared/NOTES-apis.md
+#: software WebGL (SwiftShader): headless Chromium on a machine without a GPU
 CHROMIUM_ARGS = ["--use-angle=swiftshader", "--enable-unsafe-swiftshader"]
 DURATION = 5.0  # simulated seconds of the recording: ~2000 samples, 15 Poincare points
 

@@ -27,7 +27,7 @@ _BLOCK_STEPS = 20_000  # rollout block: bounds memory of long runs
 
 @dataclasses.dataclass(frozen=True)
 class Trajectory:
-    """A rollout in the public state order (SPEC section 1).
+    """A rollout in the public state order (docs/model.md, State vector).
 
     t (N,) [s]; q, qdot (N, 7): z_s, phi, theta, z_fl, z_fr, z_rl, z_rr and their rates;
     road (N, 4): the road heights r_fl, r_fr, r_rl, r_rr [m] under the four wheels at t.

@@ -1,4 +1,4 @@
-"""Parameters of the full-car model and of the road (SPEC sections 1-3).
+"""Parameters of the full-car model and of the road (docs/model.md).
 
 The defaults are Table 1 of the paper and are read from models/fullcar.xml, the single source of
 truth (model.mjcf says where each lives). Every field can be overridden; values are validated on
@@ -92,7 +92,7 @@ _D, _R = defaults_from(str(MODEL_PATH))
 
 @dataclasses.dataclass(frozen=True)
 class Params(_Fields):
-    """Vehicle parameters in SI units (names are SPEC's symbols). Defaults: Table 1, from the MJCF.
+    """Vehicle parameters in SI units (names are the symbols of docs/model.md). Defaults: Table 1, from the MJCF.
 
     ``c_up``/``c_down`` are the rebound (dDelta >= 0) and compression damping, front and rear.
     """
@@ -132,7 +132,7 @@ class Params(_Fields):
 
 @dataclasses.dataclass(frozen=True)
 class Road(_Fields):
-    """Phased sinusoidal road (SPEC section 2); angles in degrees, held fixed when f changes.
+    """Phased sinusoidal road (docs/model.md, Equations); angles in degrees, held fixed when f changes.
 
     r_fr = A sin(psi), r_fl = A sin(psi + beta), r_rr = A sin(psi + alpha),
     r_rl = A sin(psi + alpha + beta), with psi = 2 pi f t + psi0: psi0 [rad] is the road's phase at

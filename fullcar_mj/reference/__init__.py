@@ -1,4 +1,4 @@
-"""The independent reference: an analytic ODE of the same equations (NumPy, written from SPEC, no
+"""The independent reference: an analytic ODE of the same equations (NumPy, written from docs/model.md, no
 code shared with the compiled callback) and its exact variational period map. It cross-checks the
 engine; it is not a production path.
 """

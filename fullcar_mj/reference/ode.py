@@ -1,4 +1,4 @@
-"""An independent analytic ODE of the full car (SPEC section 2), in plain NumPy.
+"""An independent analytic ODE of the full car (docs/model.md, Equations), in plain NumPy.
 
 Written directly from the corrected equations: it shares no force code with the compiled MuJoCo
 callback, so the two implementations can check each other. State y = (q, qdot), q in the public
@@ -26,7 +26,7 @@ _FRONT = np.array([True, True, False, False])
 
 @dataclasses.dataclass(frozen=True)
 class Constants:
-    """Per-corner constants of SPEC section 2, from Params."""
+    """Per-corner constants of docs/model.md's equations, from Params."""
 
     M: np.ndarray  # (7,) diagonal mass matrix
     half_track: np.ndarray  # sigma_k s/2
@@ -47,7 +47,7 @@ class Constants:
 def constants(p: Params) -> Constants:
     Ksf, Ksr = 100 ** (p.n_sf - 1) * p.k_sf, 100 ** (p.n_sr - 1) * p.k_sr
     Ktf, Ktr = 100 ** (p.n_tf - 1) * p.k_tf, 100 ** (p.n_tr - 1) * p.k_tr
-    # static offsets (SPEC): front uses b, rear uses a
+    # static offsets (docs/model.md): front uses b, rear uses a
     D_sf = (p.b * p.m_s * p.g / (2 * (p.a + p.b) * Ksf)) ** (1 / p.n_sf)
     D_sr = (p.a * p.m_s * p.g / (2 * (p.a + p.b) * Ksr)) ** (1 / p.n_sr)
     D_tf = (p.g * (p.b * p.m_s / (2 * (p.a + p.b)) + p.m_uf) / Ktf) ** (1 / p.n_tf)
@@ -84,7 +84,7 @@ def generalized_forces(t: float, q: np.ndarray, qdot: np.ndarray, c: Constants, 
     """Spring, damper and tire forces as generalized forces (7,), gravity excluded."""
     zs, phi, th, zu = q[0], q[1], q[2], q[3:7]
     dzs, dphi, dth, dzu = qdot[0], qdot[1], qdot[2], qdot[3:7]
-    # suspension extension and its rate (SPEC section 2)
+    # suspension extension and its rate (docs/model.md, Equations)
     delta = zs + c.half_track * np.sin(phi) + c.lever * np.sin(th) - zu
     ddelta = dzs + c.half_track * np.cos(phi) * dphi + c.lever * np.cos(th) * dth - dzu
     damping = np.where(ddelta >= 0, c.c_up, c.c_down)

@@ -36,7 +36,7 @@ FEATURES = (
 )
 #: the coordinates Fig. 3 plots, (a)-(h)
 FIG3_COORDINATES = ("z_s", "phi", "theta", "z_fl")
-#: SPEC section 4 / the paper's section 3: the stepped-sine protocol of Fig. 3
+#: the paper's section 3 (docs/model.md, Experiments): the stepped-sine protocol of Fig. 3
 SWEEP_PROTOCOL = dict(fmin=0.01, fmax=10.0, df=0.001, dwell=50.0, dt=1e-3, A=0.06, alpha=58.0, beta=9.0)
 
 

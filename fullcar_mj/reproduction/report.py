@@ -188,7 +188,7 @@ def write_report(out: Path, fidelity: str, records: dict, command: str, total_wa
         "",
         "## Modelling and method decisions that could explain differences",
         "",
-        "- The equations are SPEC's corrected ones: the printed paper has typos (signs, a missing factor) "
+        "- The equations are corrected ones: the printed paper has typos (signs, a missing factor) "
         f"resolved as in [docs/model.md]({docs}/model.md#typos-of-the-printed-paper-and-how-they-are-resolved); "
         "the paper's small-angle corner kinematics is used (`--kinematics rigid` shows what it changes: 3 % in "
         "roll at A = 6 cm).",

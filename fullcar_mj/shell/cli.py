@@ -242,7 +242,7 @@ def add_model_arguments(p: argparse.ArgumentParser, *, road: bool = True, skip_r
     option(g, "--set", Assignment(tuple(PARAM_RANGES)), action="append", default=[], metavar="NAME=VALUE",
            help="override a vehicle parameter (repeatable): " + ", ".join(PARAM_RANGES))
     option(g, "--kinematics", Choice(tuple(KINEMATICS)), default="paper",
-           help="paper (SPEC small-angle corner formula, default) or rigid (MuJoCo's site positions)")
+           help="paper (the paper's small-angle corner formula, docs/model.md; default) or rigid (MuJoCo's site positions)")
     option(g, "--model", Text("an MJCF file"), default=str(MODEL_PATH),
            help="MJCF file with the fullcar layout; its values are the defaults (default models/fullcar.xml)")
     n = p.add_argument_group("numerics")

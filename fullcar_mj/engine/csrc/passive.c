@@ -1,4 +1,4 @@
-// Passive forces of the Zhu & Ishitobi (2006) full-car model (shared/SPEC.md, section 2), installed
+// Passive forces of the Zhu & Ishitobi (2006) full-car model (docs/model.md, Equations), installed
 // as mjcb_passive. Adds the suspension spring + asymmetric damper and the tire spring + damper of the
 // four corners to qfrc_passive as generalized forces; gravity is MuJoCo's own.
 //
