@@ -158,7 +158,7 @@ def main(argv: list[str] | None = None) -> int:
     src = recorded.from_args(parser, argv, args)
     kinematics = args.kinematics
     if src is not None:  # the recording's road, parameters, kinematics and sampling
-        params, road, kinematics = src.params, src.road_spec, src.kinematics
+        params, road, kinematics = src.whole.params, src.whole.road_spec, src.whole.kinematics
         steps_per_period = src.sampling.steps_per_period
         if section is None:  # refused here, before the output folder is claimed
             strobe = recorded.strobe_points(src, points, transient)

@@ -88,7 +88,7 @@ def main(argv: list[str] | None = None) -> int:
     src = recorded.from_args(parser, argv, args)
     kinematics = args.kinematics
     if src is not None:
-        params, road, kinematics = src.params, src.road_spec, src.kinematics
+        params, road, kinematics = src.whole.params, src.whole.road_spec, src.whole.kinematics
         steps_per_period = src.sampling.steps_per_period
     samples = (stop - start) / timestep_for(params, road, steps_per_period) + 1
     # every RK4 step of the window: t, q, qdot, road (19 numbers), held about three times over

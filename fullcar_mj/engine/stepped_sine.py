@@ -368,6 +368,173 @@ class _Lane:
         self.time, self.qpos, self.qvel = self.b.bind("time"), self.b.bind("qpos"), self.b.bind("qvel")
 
 
+class _Sweep:
+    """What the two directions of a sweep share: the settings, the checkpoint and its result, every
+    direction's last finished dwell boundary, and the lock and halt between their threads."""
+
+    def __init__(self, s: SweepSettings, ck: Checkpoint, stop_after, checkpoint, checkpoint_every, progress):
+        self.s, self.ck, self.res = s, ck, ck.result
+        self.n, self.N, self.first = self.res.n, s.nstep, s.nstep - s.half
+        self.total = s.settle + self.n  # dwells per direction, the settling ones first
+        self.limit = self.total if stop_after is None else min(self.total, s.settle + stop_after)
+        self.checkpoint, self.checkpoint_every, self.progress = checkpoint, checkpoint_every, progress
+        # every direction's last finished dwell boundary as one tuple (state row, road phase, dwells
+        # finished), replaced in a single assignment, so that a checkpoint at any instant holds
+        # consistent boundaries; result rows past them are simply recomputed on resuming
+        self.bound = [(ck.state[d].copy(), float(ck.psi[d]), int(ck.progress[d])) for d in range(2)]
+        self.lock = threading.Lock()   # the checkpoint and the progress callback, shared by the directions
+        self.halt = threading.Event()  # set on an interrupt or on a failure of either direction
+        self.last_saved = self.finished()
+
+    def done_both(self, bounds=None) -> int:
+        return max(0, min(bd[2] for bd in (bounds or self.bound)) - self.s.settle)
+
+    def finished(self, bounds=None) -> int:
+        return sum(bd[2] for bd in (bounds or self.bound))
+
+    def save(self) -> None:
+        with self.lock:
+            bounds, ck = list(self.bound), self.ck
+            ck.state = np.stack([bd[0] for bd in bounds])
+            ck.psi = np.array([bd[1] for bd in bounds])
+            ck.progress = np.array([bd[2] for bd in bounds], np.int64)
+            self.res.done = self.done_both(bounds)
+            if self.checkpoint is not None:
+                self.checkpoint(ck)
+            self.last_saved = self.finished(bounds)
+
+    def report(self, k: int) -> None:
+        if self.progress is not None:
+            with self.lock:
+                self.progress(k)
+
+
+class _Direction:
+    """One direction of a sweep: its lane (a batch of one) and its dwells, each stepped in blocks
+    (take), watched for early exit (look) and completed and recorded (finish)."""
+
+    def __init__(self, sweep: _Sweep, d: int, lane: _Lane, slot_f: int, slot_psi0: int):
+        self.sweep, self.d, self.lane, self.slot_f, self.slot_psi0 = sweep, d, lane, slot_f, slot_psi0
+
+    def start(self) -> _Dwell:
+        """The next dwell from t = 0 with the road phase the last one reached."""
+        sw, s, lane = self.sweep, self.sweep.s, self.lane
+        p, psi = sw.bound[self.d][2], sw.bound[self.d][1]
+        # None: a settling dwell, unrecorded, at the sweep's first f (from rest: the recorded sweep
+        # starts on the settled response, as the paper's down sweep starts from its up sweep's end)
+        row = p - s.settle if p >= s.settle else None
+        col = 0 if row is None else row
+        f, dt = float(sw.res.f[self.d, col]), float(sw.res.dt[self.d, col])
+        lane.numeric[0, self.slot_f], lane.numeric[0, self.slot_psi0], lane.timestep[0] = f, psi, dt
+        lane.b.set_const(ids=[0])
+        lane.time[0] = 0.0
+        nper = int(s.steps_per_period(f))
+        watch = SettleWatch([s.params], [s.road.replace(f=f, psi0=psi)], kinematics=s.kinematics,
+                            steps_per_period=nper, threads=1, model_path=s.model, max_period=MAX_PERIOD,
+                            rtol=EARLY_EXIT_RTOL, backoff=True) if s.early_exit else None
+        block = min(RECORD_BLOCK, nper * SETTLE_BLOCK_PERIODS) if s.early_exit else RECORD_BLOCK
+        return _Dwell(self.d, row, f, dt, nper, psi, min(block, sw.N), watch, warning_counts(lane.b))
+
+    def fail(self, w: _Dwell):
+        s = self.sweep.s
+        values = describe(s.params, s.road, direction=DIRECTIONS[w.d], f=w.f)
+        raise DivergenceError(
+            f"the {DIRECTIONS[w.d]} sweep diverged in its dwell at f = {w.f:g} Hz (MuJoCo "
+            f"bad-state warning, non-finite state or a stopped clock) with {values}", values=values)
+
+    def take(self, w: _Dwell, qpos: np.ndarray, qvel: np.ndarray) -> None:
+        """The states after steps w.steps + 1 .. w.steps + len(qpos) of w's dwell; at the end of
+        a block its strobe states go to the watch, which may stop the dwell."""
+        N, first = self.sweep.N, self.sweep.first
+        if not np.isfinite(qpos.sum() + qvel.sum()):  # one reduction: any nan or inf makes the sum one
+            self.fail(w)
+        idx = np.arange(w.steps + 1, w.steps + len(qpos) + 1)
+        q = public_from_qpos(qpos)
+        strobe = idx % w.nper == 0
+        sel = np.flatnonzero(idx > first)
+        if w.row is not None and sel.size:
+            w.feats.add(q[sel], np.flatnonzero(strobe[sel]))
+        w.steps = int(idx[-1])
+        if w.watch is not None and strobe.any():
+            w.pending.append(np.concatenate([q[strobe], public_from_qpos(qvel[strobe])], axis=1))
+        if w.steps < w.block_end:
+            return
+        self.sweep.report(w.steps - w.reported)
+        w.reported = w.steps
+        # the watch looks at the end of a block that ends on a strobe instant (a block is whole
+        # periods unless a period is longer than RECORD_BLOCK; the points wait for such an end)
+        if w.watch is not None and w.pending and w.steps % w.nper == 0 and w.steps < N:
+            self.look(w)
+        w.block_end = min(N, w.steps + w.block)
+
+    def look(self, w: _Dwell) -> None:
+        """Show the watch w's pending strobe points: stop the dwell if it settled, else choose its
+        next block (short while its points nearly repeat and a look is due, else long)."""
+        N, first = self.sweep.N, self.sweep.first
+        X, w.pending = np.concatenate(w.pending), []
+        left = (N - w.steps) // w.nper
+        kept_from = max(1, -(-(first - w.steps) // w.nper)) if w.row is not None else max(1, left)
+        found = w.watch.push([0], X[None], [w.steps * w.dt], kept_from, left)
+        if found:
+            w.settled = (w.steps, found[0])
+        wait = w.watch.periods_to_next_look(0)
+        if wait is None:  # the watch is done with this dwell: simulate the rest in long blocks
+            w.watch, w.block = None, RECORD_BLOCK
+            return
+        long = max(SETTLE_BLOCK_PERIODS, -(-SETTLE_BLOCK_STEPS // w.nper))
+        periods = min(long, max(SETTLE_BLOCK_PERIODS, wait)) if w.watch.candidate[0] else long
+        w.block = min(RECORD_BLOCK, w.nper * periods)
+
+    def finish(self, w: _Dwell) -> None:
+        """Complete w's dwell (with early exit: one turn of its orbit plus the remainder that brings
+        it to the dwell's end phase, stepped from the orbit's state), record it, move its boundary."""
+        sw, lane = self.sweep, self.lane
+        d, N, first, res, expect = w.d, sw.N, sw.first, sw.res, sw.N * w.dt
+        if w.settled is not None:
+            stop, st = w.settled
+            turn, rest = st.period * w.nper, N - stop
+            L = min(rest, turn + rest % turn)  # the state L steps after the stop is the state at the end
+            x = st.orbit[0]
+            lane.qpos[0], lane.qvel[0], lane.time[0] = qpos_from_public(x[:7]), qpos_from_public(x[7:]), stop * w.dt
+            q = public_from_qpos(lane.b.rollout(L, record=("qpos",))["qpos"][0])
+            if not np.all(np.isfinite(q)):
+                self.fail(w)
+            expect = (stop + L) * w.dt
+            sw.report(rest)
+            if w.row is not None:
+                # offsets o = 1 .. rest after the stop in the second half; with L < rest the orbit's
+                # state at o is record row (o - 1) mod turn
+                o = np.arange(max(1, first - stop + 1), rest + 1)
+                rows = (o - 1) % turn if L < rest else o - 1
+                w.feats.add(q[rows], np.flatnonzero((stop + o) % w.nper == 0))
+        if diverged(lane.b, w.before, [0], t_end=np.array([expect]), timestep=np.array([w.dt]))[0]:
+            self.fail(w)
+        # MuJoCo's clock; a direction that stopped early ends its dwell at N steps all the same
+        t_end = float(lane.time[0]) if w.settled is None else N * w.dt
+        k = w.row
+        if k is not None:
+            res.amp[d, k], res.xmin[d, k], res.xmax[d, k], res.spread[d, k], res.period[d, k] = w.feats.result()
+            res.psi0[d, k], res.t_end[d, k] = w.psi0, t_end
+            res.stopped[d, k] = w.settled[0] if w.settled is not None else N
+        # the phase the road reached, as the callback computes it: omega t + psi0
+        psi = math.fmod(2 * math.pi * w.f * t_end + w.psi0, 2 * math.pi)
+        sw.bound[d] = (lane.b.state[0].copy(), psi, sw.bound[d][2] + 1)
+
+    def run(self) -> None:
+        """The dwells, each in blocks (take), from the boundary to the limit or a halt."""
+        sw, lane = self.sweep, self.lane
+        w = self.start() if sw.bound[self.d][2] < sw.limit else None
+        while w is not None and not sw.halt.is_set():
+            rec = lane.b.rollout(w.block_end - w.steps, record=("qpos", "qvel"))
+            self.take(w, rec["qpos"][0], rec["qvel"][0])
+            if w.settled is None and w.steps < sw.N:
+                continue
+            self.finish(w)
+            w = self.start() if sw.bound[self.d][2] < sw.limit else None
+            if sw.finished() - sw.last_saved >= 2 * sw.checkpoint_every and sw.done_both() < sw.n:
+                sw.save()
+
+
 def run_sweep(settings: SweepSettings, *, threads: int = 2, resume: Checkpoint | None = None,
               checkpoint: Callable[[Checkpoint], None] | None = None,
               checkpoint_every: int = 10, stop_after: int | None = None,
@@ -415,173 +582,25 @@ def run_sweep(settings: SweepSettings, *, threads: int = 2, resume: Checkpoint |
                                  f"the checkpoint holds {ck.state.shape}")
         for d, lane in enumerate(lanes):
             lane.b.state[0] = ck.state[d]
-    res = ck.result
-    n, N, first = res.n, s.nstep, s.nstep - s.half
-    total = s.settle + n  # dwells per direction, the settling ones first
-    limit = total if stop_after is None else min(total, s.settle + stop_after)
-    # every direction's last finished dwell boundary as one tuple (state row, road phase, dwells
-    # finished), replaced in a single assignment, so that a checkpoint at any instant holds
-    # consistent boundaries; result rows past them are simply recomputed on resuming
-    bound = [(ck.state[d].copy(), float(ck.psi[d]), int(ck.progress[d])) for d in range(2)]
-    lock = threading.Lock()   # the checkpoint and the progress callback, shared by the directions
-    halt = threading.Event()  # set on an interrupt or on a failure of either direction
-
-    def done_both(bounds=bound) -> int:
-        return max(0, min(bd[2] for bd in bounds) - s.settle)
-
-    def finished(bounds=bound) -> int:
-        return sum(bd[2] for bd in bounds)
-
-    last_saved = finished()
-
-    def save():
-        nonlocal last_saved
-        with lock:
-            bounds = list(bound)
-            ck.state = np.stack([bd[0] for bd in bounds])
-            ck.psi = np.array([bd[1] for bd in bounds])
-            ck.progress = np.array([bd[2] for bd in bounds], np.int64)
-            res.done = done_both(bounds)
-            if checkpoint is not None:
-                checkpoint(ck)
-            last_saved = finished(bounds)
-
-    def report(k: int) -> None:
-        if progress is not None:
-            with lock:
-                progress(k)
-
-    def start(d: int) -> _Dwell:
-        """Direction d's next dwell from t = 0 with the road phase its last one reached."""
-        p, psi = bound[d][2], bound[d][1]
-        lane = lanes[d]
-        # None: a settling dwell, unrecorded, at the sweep's first f (from rest: the recorded sweep
-        # starts on the settled response, as the paper's down sweep starts from its up sweep's end)
-        row = p - s.settle if p >= s.settle else None
-        col = 0 if row is None else row
-        f, dt = float(res.f[d, col]), float(res.dt[d, col])
-        lane.numeric[0, slot_f], lane.numeric[0, slot_psi0], lane.timestep[0] = f, psi, dt
-        lane.b.set_const(ids=[0])
-        lane.time[0] = 0.0
-        nper = int(s.steps_per_period(f))
-        watch = SettleWatch([s.params], [s.road.replace(f=f, psi0=psi)], kinematics=s.kinematics,
-                            steps_per_period=nper, threads=1, model_path=s.model, max_period=MAX_PERIOD,
-                            rtol=EARLY_EXIT_RTOL, backoff=True) if s.early_exit else None
-        block = min(RECORD_BLOCK, nper * SETTLE_BLOCK_PERIODS) if s.early_exit else RECORD_BLOCK
-        return _Dwell(d, row, f, dt, nper, psi, min(block, N), watch, warning_counts(lane.b))
-
-    def fail(w: _Dwell):
-        values = describe(s.params, s.road, direction=DIRECTIONS[w.d], f=w.f)
-        raise DivergenceError(
-            f"the {DIRECTIONS[w.d]} sweep diverged in its dwell at f = {w.f:g} Hz (MuJoCo "
-            f"bad-state warning, non-finite state or a stopped clock) with {values}", values=values)
-
-    def take(w: _Dwell, qpos: np.ndarray, qvel: np.ndarray) -> None:
-        """The states after steps w.steps + 1 .. w.steps + len(qpos) of w's dwell; at the end of
-        a block its strobe states go to the watch, which may stop the dwell."""
-        if not np.isfinite(qpos.sum() + qvel.sum()):  # one reduction: any nan or inf makes the sum one
-            fail(w)
-        idx = np.arange(w.steps + 1, w.steps + len(qpos) + 1)
-        q = public_from_qpos(qpos)
-        strobe = idx % w.nper == 0
-        sel = np.flatnonzero(idx > first)
-        if w.row is not None and sel.size:
-            w.feats.add(q[sel], np.flatnonzero(strobe[sel]))
-        w.steps = int(idx[-1])
-        if w.watch is not None and strobe.any():
-            w.pending.append(np.concatenate([q[strobe], public_from_qpos(qvel[strobe])], axis=1))
-        if w.steps < w.block_end:
-            return
-        report(w.steps - w.reported)
-        w.reported = w.steps
-        # the watch looks at the end of a block that ends on a strobe instant (a block is whole
-        # periods unless a period is longer than RECORD_BLOCK; the points wait for such an end)
-        if w.watch is not None and w.pending and w.steps % w.nper == 0 and w.steps < N:
-            look(w)
-        w.block_end = min(N, w.steps + w.block)
-
-    def look(w: _Dwell) -> None:
-        """Show the watch w's pending strobe points: stop the dwell if it settled, else choose its
-        next block (short while its points nearly repeat and a look is due, else long)."""
-        X, w.pending = np.concatenate(w.pending), []
-        left = (N - w.steps) // w.nper
-        kept_from = max(1, -(-(first - w.steps) // w.nper)) if w.row is not None else max(1, left)
-        found = w.watch.push([0], X[None], [w.steps * w.dt], kept_from, left)
-        if found:
-            w.settled = (w.steps, found[0])
-        wait = w.watch.periods_to_next_look(0)
-        if wait is None:  # the watch is done with this dwell: simulate the rest in long blocks
-            w.watch, w.block = None, RECORD_BLOCK
-            return
-        long = max(SETTLE_BLOCK_PERIODS, -(-SETTLE_BLOCK_STEPS // w.nper))
-        periods = min(long, max(SETTLE_BLOCK_PERIODS, wait)) if w.watch.candidate[0] else long
-        w.block = min(RECORD_BLOCK, w.nper * periods)
-
-    def finish(w: _Dwell) -> None:
-        """Complete w's dwell (with early exit: one turn of its orbit plus the remainder that brings
-        it to the dwell's end phase, stepped from the orbit's state), record it, move its boundary."""
-        d, expect, lane = w.d, N * w.dt, lanes[w.d]
-        if w.settled is not None:
-            stop, st = w.settled
-            turn, rest = st.period * w.nper, N - stop
-            L = min(rest, turn + rest % turn)  # the state L steps after the stop is the state at the end
-            x = st.orbit[0]
-            lane.qpos[0], lane.qvel[0], lane.time[0] = qpos_from_public(x[:7]), qpos_from_public(x[7:]), stop * w.dt
-            q = public_from_qpos(lane.b.rollout(L, record=("qpos",))["qpos"][0])
-            if not np.all(np.isfinite(q)):
-                fail(w)
-            expect = (stop + L) * w.dt
-            report(rest)
-            if w.row is not None:
-                # offsets o = 1 .. rest after the stop in the second half; with L < rest the orbit's
-                # state at o is record row (o - 1) mod turn
-                o = np.arange(max(1, first - stop + 1), rest + 1)
-                rows = (o - 1) % turn if L < rest else o - 1
-                w.feats.add(q[rows], np.flatnonzero((stop + o) % w.nper == 0))
-        if diverged(lane.b, w.before, [0], t_end=np.array([expect]), timestep=np.array([w.dt]))[0]:
-            fail(w)
-        # MuJoCo's clock; a direction that stopped early ends its dwell at N steps all the same
-        t_end = float(lane.time[0]) if w.settled is None else N * w.dt
-        k = w.row
-        if k is not None:
-            res.amp[d, k], res.xmin[d, k], res.xmax[d, k], res.spread[d, k], res.period[d, k] = w.feats.result()
-            res.psi0[d, k], res.t_end[d, k] = w.psi0, t_end
-            res.stopped[d, k] = w.settled[0] if w.settled is not None else N
-        # the phase the road reached, as the callback computes it: omega t + psi0
-        psi = math.fmod(2 * math.pi * w.f * t_end + w.psi0, 2 * math.pi)
-        bound[d] = (lane.b.state[0].copy(), psi, bound[d][2] + 1)
-
-    def sweep(d: int) -> None:
-        """Direction d's dwells, each in blocks (take), from its boundary to the limit or a halt."""
-        lane = lanes[d]
-        w = start(d) if bound[d][2] < limit else None
-        while w is not None and not halt.is_set():
-            rec = lane.b.rollout(w.block_end - w.steps, record=("qpos", "qvel"))
-            take(w, rec["qpos"][0], rec["qvel"][0])
-            if w.settled is None and w.steps < N:
-                continue
-            finish(w)
-            w = start(d) if bound[d][2] < limit else None
-            if finished() - last_saved >= 2 * checkpoint_every and done_both() < n:
-                save()
-
+    sweep = _Sweep(s, ck, stop_after, checkpoint, checkpoint_every, progress)
+    directions = [_Direction(sweep, d, lanes[d], slot_f, slot_psi0) for d in range(2)]
     failures = []
 
-    def guarded(d: int) -> None:
+    def guarded(direction: _Direction) -> None:
         try:
-            sweep(d)
+            direction.run()
         except BaseException as e:  # DivergenceError: the other direction stops at its next block
             failures.append(e)
-            halt.set()
+            sweep.halt.set()
 
     try:
         with callback.installed():
             if threads == 1:
-                for d in range(2):
-                    sweep(d)
+                for direction in directions:
+                    direction.run()
             else:
-                workers = [threading.Thread(target=guarded, args=(d,), name=f"sweep-{DIRECTIONS[d]}", daemon=True)
-                           for d in range(2)]
+                workers = [threading.Thread(target=guarded, args=(x,), name=f"sweep-{DIRECTIONS[x.d]}", daemon=True)
+                           for x in directions]
                 for t in workers:
                     t.start()
                 try:
@@ -589,15 +608,15 @@ def run_sweep(settings: SweepSettings, *, threads: int = 2, resume: Checkpoint |
                         while t.is_alive():
                             t.join(0.2)  # a timeout, so that the main thread sees KeyboardInterrupt
                 finally:
-                    halt.set()
+                    sweep.halt.set()
                     for t in workers:
                         t.join()
                 if failures:
                     raise failures[0]
-            if limit < total:
-                raise StopSweep(f"stopped after {limit - s.settle} dwells")
+            if sweep.limit < sweep.total:
+                raise StopSweep(f"stopped after {sweep.limit - s.settle} dwells")
     except BaseException:  # StopSweep, KeyboardInterrupt, DivergenceError: keep the finished dwells
-        save()
+        sweep.save()
         raise
-    save()
+    sweep.save()
     return ck

@@ -115,11 +115,3 @@ def comparison_rows(res: SweepResult) -> list[list]:
 
 def _rel(j) -> float:
     return j.size / max(abs(j.amp_before), 1e-300)
-
-
-def format_table(rows: list[list], header: list[str]) -> str:
-    cols = list(zip(*([header] + [[str(x) for x in r] for r in rows]))) if rows else [[h] for h in header]
-    width = [max(len(x) for x in col) for col in cols]
-    lines = ["  ".join(h.ljust(w) for h, w in zip(header, width))]
-    lines += ["  ".join(str(x).ljust(w) for x, w in zip(r, width)) for r in rows]
-    return "\n".join(lines)

@@ -24,6 +24,8 @@ from typing import Callable
 import numpy as np
 from tqdm import tqdm
 
+from analysis.validate import describe_range, number
+
 from ..model import (DEFAULT_STEPS_PER_PERIOD, KINEMATICS, MAX_STEPS_PER_PERIOD, MODEL_PATH, PARAM_RANGES, ROAD_RANGES,
                      DivergenceError, JobFailed, ParameterError, Params, Road, base_model, with_value)
 from . import output
@@ -87,7 +89,6 @@ class Real(Domain):
 
     @property
     def allowed(self):
-        from analysis.validate import describe_range
         return describe_range(self.lo, self.hi, lo_open=self.lo_open, hi_open=self.hi_open) + \
             (f" {self.unit}" if self.unit else "")
 
@@ -96,10 +97,10 @@ class Real(Domain):
             x = float(str(text).strip())
         except ValueError:
             raise ValueError("not a number") from None
-        if not math.isfinite(x) or x < self.lo or x > self.hi or (self.lo_open and x == self.lo) or \
-                (self.hi_open and x == self.hi):
-            raise ValueError("out of range")
-        return x
+        try:  # the range check of the Python API, so that both refuse the same values
+            return number("value", x, self.lo, self.hi, lo_open=self.lo_open, hi_open=self.hi_open)
+        except ParameterError:
+            raise ValueError("out of range") from None
 
 
 @dataclasses.dataclass(frozen=True)

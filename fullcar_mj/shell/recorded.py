@@ -137,17 +137,12 @@ def write_rollout(rec, params: Params, road: Road, *, steps: int, record_every: 
 
 @dataclasses.dataclass(frozen=True)
 class Source:
-    """A checked recording: its exact state, road, parameters, kinematics and sampling, and its
-    description for the outputs' metadata (`description`: path, sha256, job, command, created)."""
+    """A checked recording: the trajectory it holds (`whole`: exact state, road heights, parameters,
+    road, kinematics, step), its sampling, and its description for the outputs' metadata
+    (`description`: path, sha256, job, command, created)."""
 
     path: Path
-    t: np.ndarray
-    q: np.ndarray
-    qdot: np.ndarray
-    road: np.ndarray
-    params: Params
-    road_spec: Road
-    kinematics: str
+    whole: Trajectory
     sampling: Sampling
     description: dict
 
@@ -169,7 +164,7 @@ class Source:
         if lo < s.first_step or hi > s.last_step:
             raise self.refuse(f"a recording that covers {what}", f"it holds forcing periods "
                               f"{self._periods(s.first_step)} to {self._periods(s.last_step)} "
-                              f"(t = {self.t[0]:.6g} to {self.t[-1]:.6g} s)")
+                              f"(t = {self.whole.t[0]:.6g} to {self.whole.t[-1]:.6g} s)")
         return (steps - s.first_step) // s.record_every
 
     def require_every(self, divides: int, what: str) -> None:
@@ -184,14 +179,13 @@ class Source:
     def trajectory(self, j0: int, j1: int) -> Trajectory:
         """Samples j0 .. j1 (inclusive) as a Trajectory; road heights recomputed from the road, as
         simulate does."""
-        t = self.t[j0:j1 + 1]
-        return Trajectory(t=t, q=self.q[j0:j1 + 1], qdot=self.qdot[j0:j1 + 1], road=self.road_spec.heights(t),
-                          params=self.params, road_spec=self.road_spec, kinematics=self.kinematics,
-                          timestep=self.sampling.timestep)
+        w, part = self.whole, slice(j0, j1 + 1)
+        return dataclasses.replace(w, t=w.t[part], q=w.q[part], qdot=w.qdot[part], road=w.road_spec.heights(w.t[part]))
 
     def meta(self) -> dict:
         """What the outputs' metadata take from the recording."""
-        return dict(kinematics=self.kinematics, params=self.params.asdict(), road=self.road_spec.asdict(),
+        w = self.whole
+        return dict(kinematics=w.kinematics, params=w.params.asdict(), road=w.road_spec.asdict(),
                     steps_per_period=self.sampling.steps_per_period, source=self.description)
 
 
@@ -236,8 +230,9 @@ def open_source(path) -> Source:
         raise bad("its road heights are not those of its stated road")
     desc = dict(path=str(path.resolve()), sha256=sha256_of(path), job=meta.get("job"), command=meta.get("command"),
                 created=meta.get("created"), sampling=dataclasses.asdict(sampling))
-    return Source(path=path, t=rec.t, q=rec.q, qdot=rec.qdot, road=rec.road, params=params, road_spec=road,
-                  kinematics=meta["kinematics"], sampling=sampling, description=desc)
+    whole = Trajectory(t=rec.t, q=rec.q, qdot=rec.qdot, road=rec.road, params=params, road_spec=road,
+                       kinematics=meta["kinematics"], timestep=sampling.timestep)
+    return Source(path=path, whole=whole, sampling=sampling, description=desc)
 
 
 _UNSET = object()
@@ -301,7 +296,7 @@ def strobe_points(src: Source, points: int, transient: int):
     steps = (transient + np.arange(1, points + 1, dtype=np.int64)) * spp
     j = src.indices(steps, f"forcing periods {transient} to {transient + points} (--transient {transient} + "
                            f"--points {points})")
-    return src.t[j], src.q[j], src.qdot[j], spp
+    return src.whole.t[j], src.whole.q[j], src.whole.qdot[j], spp
 
 
 def periods(src: Source, first: int, n: int, what: str = "") -> Trajectory:
@@ -321,7 +316,7 @@ def window(src: Source, start: float, stop: float) -> Trajectory:
     n_pre = max(1, int(round(start / dt))) if start > 0 else 0
     what = f"the window t = {start:g} to {stop:g} s (--start/--stop)"
     (j0,) = src.indices(np.array([n_pre]), what)
-    t0 = float(src.t[j0])
+    t0 = float(src.whole.t[j0])
     if not stop - t0 > 0:
         raise ParameterError("--start/--stop", (start, stop), "a window of at least one RK4 step")
     nstep = max(1, int(round((stop - t0) / dt)))
@@ -335,7 +330,7 @@ def wolf_samples(src: Source, transient: float, duration: float):
     `transient` + `duration` seconds (whole forcing periods), and start = the window's start."""
     transient = number("--transient", transient, 0.0, unit="s")
     duration = number("--duration", duration, 0.0, lo_open=True, unit="s")
-    road, spp = src.road_spec, src.sampling.steps_per_period
+    road, spp = src.whole.road_spec, src.sampling.steps_per_period
     nt, n = int(round(transient * road.f)), int(round(duration * road.f))
     src.require_every(WOLF_EVERY, f"Wolf per coordinate (sampled every {WOLF_EVERY}th RK4 step, as simulated)")
     end = (nt + n) * spp
@@ -344,7 +339,7 @@ def wolf_samples(src: Source, transient: float, duration: float):
     what = f"t = {transient:g} to {transient + duration:g} s (--transient/--duration)"
     src.indices(np.array([min(first, nt * spp), end]), what)
     j = src.indices(np.arange(first, end + 1, WOLF_EVERY, dtype=np.int64), what)
-    return src.t[j], src.q[j], nt * road.period
+    return src.whole.t[j], src.whole.q[j], nt * road.period
 
 
 def wolf(src: Source, transient: float, duration: float, *, paper_bits: dict | None = None, progress=None
@@ -352,7 +347,7 @@ def wolf(src: Source, transient: float, duration: float, *, paper_bits: dict | N
     """Wolf et al. per coordinate over t = transient .. transient + duration from the recording:
     studies.exponents.wolf_per_coordinate on the samples the lyapunov job would simulate."""
     t, q, start = wolf_samples(src, transient, duration)
-    return wolf_per_coordinate(t, q, src.road_spec.period, start, paper_bits=paper_bits, progress=progress)
+    return wolf_per_coordinate(t, q, src.whole.road_spec.period, start, paper_bits=paper_bits, progress=progress)
 
 
 def wolf_job(parser, args, argv, *, paper_bits: dict, module: str = "fullcar_mj.lyapunov") -> int:
@@ -364,7 +359,7 @@ def wolf_job(parser, args, argv, *, paper_bits: dict, module: str = "fullcar_mj.
     t0 = time.perf_counter()
     bar = cli.progress(len(COORDINATES), "Wolf per coordinate (from the recording)", "signal")
     try:
-        res, settings = wolf_per_coordinate(t, q, src.road_spec.period, start, paper_bits=paper_bits, progress=bar.update)
+        res, settings = wolf_per_coordinate(t, q, src.whole.road_spec.period, start, paper_bits=paper_bits, progress=bar.update)
     finally:
         bar.close()
     meta = output.metadata(command=output.command_line(module, argv), job="lyapunov", transient_s=args.transient,
