@@ -11,10 +11,13 @@ tile whose worker died is run again by the scheduler, with bit-identical results
 
 from __future__ import annotations
 
+import json
 import logging
 import os
 import re
+import socket
 import sys
+import time
 from pathlib import Path
 from typing import Callable, Iterable
 
@@ -56,6 +59,76 @@ def check_scheduler(text: str | None, option: str = "--scheduler") -> str | None
         return text
     raise ParameterError(option, text, "local, none, an address tcp://HOST:PORT or an existing scheduler file",
                          "no such file")
+
+
+#: what a Dask scheduler sends first on every connection: its handshake (msgpack, holding this key)
+_HANDSHAKE_KEY = b"pickle-protocol"
+
+
+def scheduler_file_address(path: str, option: str = "--scheduler") -> str:
+    """The address in a Dask scheduler file (JSON with an "address"), or one error naming the file."""
+    try:
+        info = json.loads(Path(path).read_text())
+        address = info["address"]
+        if not isinstance(address, str) or not _ADDRESS.match(address):
+            raise ValueError(address)
+        return address
+    except (OSError, UnicodeDecodeError, ValueError, KeyError, TypeError):
+        raise ParameterError(option, path, "a Dask scheduler file (JSON with the scheduler's \"address\")",
+                             "this file is not one") from None
+
+
+def _what_answers(host: str, port: int, data: bytes, seconds: float) -> str:
+    """What a service that sent `data` (maybe nothing) instead of a Dask handshake is, in words."""
+    if data:
+        return f"it sent {data[:24]!r}, not a Dask handshake"
+    try:  # a web server (the dashboard's port 8787 is an easy typo for the scheduler's 8786) answers this
+        with socket.create_connection((host, port), timeout=seconds) as sk:
+            sk.settimeout(seconds)
+            sk.sendall(b"GET / HTTP/1.0\r\nHost: " + host.encode() + b"\r\n\r\n")
+            reply = sk.recv(64)
+    except OSError:
+        reply = b""
+    if reply.startswith(b"HTTP/"):
+        return "an HTTP server answers there (a Dask dashboard? the scheduler's own port is another, 8786 by default)"
+    return "it accepted the connection but sent no Dask handshake"
+
+
+def probe_scheduler(address: str, timeout: float, option: str = "--scheduler") -> None:
+    """Refuse, within `timeout` seconds, an address where no Dask scheduler answers: the TCP connection
+    and the scheduler's handshake (which it sends first on every connection) are both awaited with
+    that deadline, so a silent listener or a web server is one error, not a hang in distributed.Client.
+    Only tcp:// addresses are probed (tls:// and others are left to distributed)."""
+    scheme, _, rest = address.rpartition("://")
+    if scheme not in ("", "tcp"):
+        return
+    host, _, port = rest.rpartition(":")
+    host = host.strip("[]")
+    t0 = time.monotonic()
+    deadline, wait_until = t0 + timeout, t0 + 0.75 * timeout  # the last quarter: to say what answers instead
+    try:
+        sk = socket.create_connection((host, int(port)), timeout=0.75 * timeout)
+    except (OSError, ValueError) as e:
+        raise ParameterError(option, address, "a reachable Dask scheduler",
+                             f"none answered within {timeout:g} s: {e}") from None
+    data = b""
+    with sk:
+        while _HANDSHAKE_KEY not in data and len(data) < 1 << 16:
+            left = wait_until - time.monotonic()
+            if left <= 0:
+                break
+            sk.settimeout(left)
+            try:
+                chunk = sk.recv(4096)
+            except OSError:  # a timeout, or a reset
+                break
+            if not chunk:
+                break
+            data += chunk
+    if _HANDSHAKE_KEY in data:
+        return
+    what = _what_answers(host, int(port), data, max(0.05, deadline - time.monotonic()))
+    raise ParameterError(option, address, "a Dask scheduler", f"no Dask handshake within {timeout:g} s: {what}")
 
 
 class Runner:
@@ -101,10 +174,13 @@ class Runner:
                     self.dashboard_link = self.cluster.dashboard_link
                     print(f"Dask dashboard: {self.dashboard_link} (local cluster of {workers} worker processes, "
                           "1 thread each)", flush=True)
-            elif Path(self.scheduler).is_file():
-                self.client = distributed.Client(scheduler_file=self.scheduler, timeout=self.timeout)
             else:
-                self.client = distributed.Client(self.scheduler, timeout=self.timeout)
+                address = scheduler_file_address(self.scheduler, self.option) if Path(self.scheduler).is_file() \
+                    else self.scheduler
+                probe_scheduler(address, self.timeout, self.option)
+                self.client = distributed.Client(address, timeout=self.timeout)
+        except ParameterError:
+            raise
         except (OSError, TimeoutError, ValueError) as e:
             what = "a local cluster that starts" if self.scheduler == "local" else "a reachable Dask scheduler"
             first = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
