@@ -1,0 +1,189 @@
+"""The one model protocol of analysis/: how the estimators and the continuation call a map.
+
+A *model* is a discrete map (a flow sampled once per interval ``dt``, e.g. a periodically forced
+system strobed once per forcing period) exposed through up to three methods; each consumer uses
+the ones it needs:
+
+* ``step(X) -> X_next`` (:class:`Stepper`): X of shape ``(k, d)``, every row a state advanced by
+  one interval independently of the others (a batch simulator advances all rows in one call).
+  Used by :func:`~analysis.exponents.lyapunov` (always with ``k = 2``: reference and perturbed
+  trajectory).
+* ``step_many(X, ids) -> X_next`` (:class:`LockstepStepper`): the batched form for many systems in
+  lockstep, X of shape ``(len(ids), 2, d)`` holding the state pairs of the systems ``ids`` (integer
+  array, the systems' rows in the caller's ``X0``; a system can have its own parameters).
+  Used by :func:`~analysis.exponents.lyapunov_many`.
+* ``tangent(x, p) -> (y, Jx, Jp)`` (:class:`TangentMap`): ONE application of the map at parameter
+  ``p`` (a float) to ``x`` (shape ``(d,)``): ``y = P(x; p)`` (d,), ``Jx = D_x P`` (d, d) and
+  ``Jp = D_p P`` (d,) or None. Used by :func:`~analysis.continuation.shoot`,
+  :func:`~analysis.continuation.continuation`, :func:`~analysis.continuation.switch_period_doubling`
+  and :func:`~analysis.exponents.lyapunovspectrum` (which needs ``y`` and ``Jx`` at a fixed ``p``).
+
+The older call shapes stay accepted: a plain callable passed where a model is expected IS the
+method the consumer needs (``step(X)``, ``step(X, ids)``, ``tangent(x, p)``, or for
+``lyapunovspectrum`` ``tangent_step(x) -> (x_next, J)``), called exactly as before. A callable is
+always taken in that old shape, even if it also has methods of the protocol (a wrapper that
+counts calls, say, keeps counting). :class:`Steps`, :class:`LockstepSteps`, :class:`Tangents` and
+:class:`TangentSteps` wrap those callables into protocol objects, for code that wants one type.
+
+The functions :func:`step_function`, :func:`lockstep_function`, :func:`tangent_function` and
+:func:`tangent_step_function` are what the consumers call: model or callable in, a callable in the
+consumer's own call shape out (the adapters add calls, never arithmetic, so results are identical).
+"""
+
+from __future__ import annotations
+
+from typing import Callable, Optional, Protocol, runtime_checkable
+
+import numpy as np
+
+from .validate import ParameterError
+
+__all__ = ["Stepper", "LockstepStepper", "TangentMap", "Model", "Steps", "LockstepSteps", "Tangents",
+           "TangentSteps", "step_function", "lockstep_function", "tangent_function",
+           "tangent_step_function"]
+
+
+# --------------------------------------------------------------------------
+# the protocol (structural: any object with these methods is a model)
+# --------------------------------------------------------------------------
+@runtime_checkable
+class Stepper(Protocol):
+    def step(self, X: np.ndarray) -> np.ndarray:
+        """X (k, d) -> X_next (k, d): every row advanced one interval, rows independent."""
+
+
+@runtime_checkable
+class LockstepStepper(Protocol):
+    def step_many(self, X: np.ndarray, ids: np.ndarray) -> np.ndarray:
+        """X (len(ids), 2, d) -> X_next (len(ids), 2, d): the state pairs of systems ids."""
+
+
+@runtime_checkable
+class TangentMap(Protocol):
+    def tangent(self, x: np.ndarray, p: float) -> tuple[np.ndarray, np.ndarray, Optional[np.ndarray]]:
+        """x (d,), p -> (y (d,), Jx (d, d), Jp (d,) or None): one application of the map."""
+
+
+@runtime_checkable
+class Model(Stepper, LockstepStepper, TangentMap, Protocol):
+    """A model with every method of the protocol."""
+
+
+# --------------------------------------------------------------------------
+# adapters: the old call shapes as protocol objects
+# --------------------------------------------------------------------------
+class Steps:
+    """``step(X) -> X_next`` (X (k, d)) as a model: ``step`` and ``step_many`` (all systems the
+    same map: the pairs are stacked into one (2 len(ids), d) call)."""
+
+    def __init__(self, step: Callable):
+        self.function = step
+
+    def step(self, X):
+        return self.function(X)
+
+    def step_many(self, X, ids):
+        X = np.asarray(X)
+        return np.asarray(self.function(X.reshape(-1, X.shape[-1]))).reshape(X.shape)
+
+
+class LockstepSteps:
+    """``step(X, ids) -> X_next`` (X (len(ids), 2, d)) as a model: ``step_many``, and ``step`` as
+    system 0 (X (k, d) is passed as the k rows of one system: k = 2 for a reference-perturbed
+    pair)."""
+
+    def __init__(self, step: Callable):
+        self.function = step
+
+    def step_many(self, X, ids):
+        return self.function(X, ids)
+
+    def step(self, X):
+        return np.asarray(self.function(np.asarray(X)[None], np.zeros(1, np.int64)))[0]
+
+
+class Tangents:
+    """``tangent(x, p) -> (y, Jx, Jp)`` as a model: ``tangent``."""
+
+    def __init__(self, tangent: Callable):
+        self.function = tangent
+
+    def tangent(self, x, p):
+        return self.function(x, p)
+
+
+class TangentSteps:
+    """``tangent_step(x) -> (x_next, J)`` (a map at one fixed parameter) as a model: ``tangent(x, p)``
+    ignores p and returns ``(x_next, J, None)``."""
+
+    def __init__(self, tangent_step: Callable):
+        self.function = tangent_step
+
+    def tangent(self, x, p=None):
+        x_next, J = self.function(x)
+        return x_next, J, None
+
+
+# --------------------------------------------------------------------------
+# what the consumers call: a model or an old-shape callable -> the callable they use
+# --------------------------------------------------------------------------
+def _missing(name: str, model, needed: str, old: str) -> ParameterError:
+    return ParameterError(name, type(model).__name__, f"a model with a {needed} method or a callable {old}")
+
+
+def step_function(model, name: str = "step") -> Callable:
+    """``step(X) -> X_next`` (X (k, d)) of a model: the callable itself, else ``model.step``, else
+    system 0 of ``model.step_many``."""
+    if callable(model):
+        return model
+    if isinstance(model, Stepper):
+        return model.step
+    if isinstance(model, LockstepStepper):
+        return LockstepSteps(model.step_many).step
+    raise _missing(name, model, "step(X) or step_many(X, ids)", "step(X) -> X_next")
+
+
+def lockstep_function(model, name: str = "step") -> Callable:
+    """``step(X, ids) -> X_next`` (X (len(ids), 2, d)) of a model: the callable itself, else
+    ``model.step_many``, else ``model.step`` on the stacked pairs."""
+    if callable(model):
+        return model
+    if isinstance(model, LockstepStepper):
+        return model.step_many
+    if isinstance(model, Stepper):
+        return Steps(model.step).step_many
+    raise _missing(name, model, "step_many(X, ids) or step(X)", "step(X, ids) -> X_next")
+
+
+def tangent_function(model, name: str = "tangent") -> Callable:
+    """``tangent(x, p) -> (y, Jx, Jp)`` of a model: the callable itself, else ``model.tangent``."""
+    if callable(model):
+        return model
+    if isinstance(model, TangentMap):
+        return model.tangent
+    raise _missing(name, model, "tangent(x, p)", "tangent(x, p) -> (y, Jx, Jp)")
+
+
+def tangent_step_function(model, p=None, name: str = "tangent_step") -> Callable:
+    """``tangent_step(x) -> (x_next, J)`` at the fixed parameter p: a callable is that function
+    itself (p must then be None); a model gives ``x -> model.tangent(x, p)[:2]`` (p required)."""
+    if callable(model):
+        if p is not None:
+            raise ParameterError("p", p, "None for a tangent_step(x) callable (it has no parameter); "
+                                 "pass a model with tangent(x, p) to use p")
+        return model
+    if isinstance(model, TangentMap):
+        if p is None:
+            raise ParameterError("p", p, "the parameter value at which model.tangent(x, p) is evaluated")
+        tangent = model.tangent
+
+        def tangent_step(x):
+            out = tangent(x, p)
+            try:
+                y, J, _ = out
+            except (TypeError, ValueError):
+                raise ParameterError(name, type(out).__name__, "a model whose tangent(x, p) returns a "
+                                     "3-tuple (y, Jx, Jp)") from None
+            return y, J
+        return tangent_step
+    raise _missing(name, model, "tangent(x, p)", "tangent_step(x) -> (x_next, J)")
