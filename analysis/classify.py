@@ -34,6 +34,7 @@ not given; documented in docs/lyapunov.md):
 """
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from typing import Optional
 
@@ -42,6 +43,7 @@ from scipy.spatial import cKDTree
 from scipy.spatial.distance import pdist
 
 from .periodicity import recurrence_period
+from .results import Result
 from .validate import ParameterError, integer
 
 __all__ = ["LABELS", "Classification", "classify", "correlation_dimension", "stretching_rate",
@@ -64,8 +66,13 @@ STRETCH_THRESHOLD = 0.1
 STRETCH_STEPS = 4
 
 
+UNITS = ("period: forcing cycles; lambda1, lambda1_err: as supplied by the caller; scale: the strobe's "
+         "units; recurrence_error: relative to scale; correlation_dimension: dimensionless; stretching: "
+         "nats per forcing cycle")
+
+
 @dataclass(frozen=True)
-class Classification:
+class Classification(Result):
     """Result of :func:`classify`.
 
     Attributes
@@ -90,6 +97,9 @@ class Classification:
         D2 of the strobe set (NaN if not computed).
     stretching : float
         Stretching rate in nats per forcing cycle (NaN if not computed).
+    units, reason, ok : str, str, bool
+        As every result (:class:`~analysis.results.Result`); a classification is always ok
+        (``'divergent'`` is a label, not a failure; what cannot be classified raises).
     """
 
     label: str
@@ -102,6 +112,7 @@ class Classification:
     recurrence_error: float = float("nan")
     correlation_dimension: float = float("nan")
     stretching: float = float("nan")
+    units: str = dataclasses.field(default=UNITS, kw_only=True)
 
 
 def correlation_dimension(points, *, max_points: int = 1500, q_lo: float = 2e-3,
@@ -304,9 +315,10 @@ def classify(
 
     # ---- no lambda1: decide from the strobe structure alone ---------------
     if not have_struct:
-        raise ValueError(
-            f"cannot classify a non-periodic strobe of N = {N} points without lambda1: supply "
-            f"lambda1 or at least {MIN_STRUCTURE_POINTS} strobe points")
+        raise ParameterError("lambda1", lambda1, f"given for a non-periodic strobe of fewer than "
+                             f"{MIN_STRUCTURE_POINTS} points",
+                             f"cannot classify a non-periodic strobe of N = {N} points without lambda1: "
+                             f"supply lambda1 or at least {MIN_STRUCTURE_POINTS} strobe points")
     if stretches:
         return Classification("chaotic", None,
                               f"{notper}; no lambda1 given -- decided from the strobe structure "

@@ -33,6 +33,8 @@ from typing import Callable, Optional
 import numpy as np
 from scipy.spatial import cKDTree
 
+from .protocol import lockstep_function, step_function, tangent_step_function
+from .results import Result
 from .validate import ParameterError, integer, positive_finite
 
 __all__ = [
@@ -69,9 +71,10 @@ def to_nats(x):
 # result objects: ok / reason / units, exponents in nats, bits derived
 # --------------------------------------------------------------------------
 @dataclass(frozen=True, kw_only=True)
-class _Estimate:
-    """What every exponent result shares: ``units``, ``reason`` (empty on success), ``ok``, and
-    ``*_bits`` views of the nats fields ``lambda1`` and ``stderr``."""
+class _Estimate(Result):
+    """What every exponent result shares (:class:`~analysis.results.Result`): ``units``, ``reason``
+    (empty on success), ``ok`` (also requiring finite exponents), and ``*_bits`` views of the nats
+    fields ``lambda1`` and ``stderr``."""
 
     units: str = UNITS
     reason: str = ""
@@ -300,10 +303,9 @@ def _counts(n, transient, renorm_every, n_segments) -> tuple[int, int, int, int,
         raise ParameterError("n", n, f"a multiple of renorm_every = {renorm_every}")
     m = n // renorm_every
     if m < 2 * n_segments:
-        raise ValueError(
-            f"n too small: n // renorm_every = {m} renormalisations, need >= 2*n_segments = "
-            f"{2 * n_segments} (increase n or decrease n_segments)"
-        )
+        raise ParameterError("n", n, f"an integer with n // renorm_every >= 2*n_segments = {2 * n_segments}",
+                             f"n too small: n // renorm_every = {m} renormalisations; increase n or "
+                             "decrease n_segments")
     return n, transient, renorm_every, n_segments, m
 
 
@@ -341,7 +343,8 @@ def _benettin(step, X0, dt, n, d0, transient, renorm_every, n_segments, rng, kee
             break
         Xa = np.array(step(X[active], active), dtype=float)  # own copy: renormalised below
         if Xa.shape != (active.size, 2, d):
-            raise ValueError(f"step must return an array of shape ({active.size}, 2, {d}), got {Xa.shape}")
+            raise ParameterError("step", f"an array of shape {Xa.shape}", "a step(X, ids) returning an "
+                                 f"array of shape ({active.size}, 2, {d}) (X's shape)")
         since += 1
         in_transient = it <= transient
         if progress is not None:
@@ -417,8 +420,9 @@ def lyapunov(
 
     Parameters
     ----------
-    step : callable
-        ``step(X) -> X_next``: advances an array of states ``X`` of shape ``(k, d)`` by one
+    step : model or callable
+        A model (:mod:`analysis.protocol`) with ``step(X)`` (or ``step_many(X, ids)``), or the
+        callable ``step(X) -> X_next``: advances an array of states ``X`` of shape ``(k, d)`` by one
         interval ``dt`` and returns the new ``(k, d)`` array.  It is always called with ``k = 2``
         (row 0: reference trajectory, row 1: perturbed trajectory), so a batch simulator can
         advance both in one call.  For a periodically forced system the natural interval is one
@@ -450,6 +454,7 @@ def lyapunov(
         ``lambda1`` in nats per unit of dt (1/s); NaN with ``reason`` when the separation
         underflows to exactly zero or a state becomes non-finite.
     """
+    step = step_function(step)
     x0 = _check_state(x0)
     dt = positive_finite("dt", dt)
     n, transient, renorm_every, n_segments, m = _counts(n, transient, renorm_every, n_segments)
@@ -466,7 +471,8 @@ def lyapunov(
     def step_one(X, ids):
         out = np.asarray(step(X[0]), dtype=float)
         if out.shape != (2, d):
-            raise ValueError(f"step must return an array of shape (2, {d}), got {out.shape}")
+            raise ParameterError("step", f"an array of shape {out.shape}",
+                                 f"a step(X) returning an array of shape (2, {d}) (X's shape)")
         return out[None]
 
     logs, count, _, reasons, _, _ = _benettin(step_one, x0[None], dt, n, d0, transient, renorm_every,
@@ -517,7 +523,9 @@ def lyapunov_many(
 
     Parameters
     ----------
-    step : callable
+    step : model or callable
+        A model (:mod:`analysis.protocol`) with ``step_many(X, ids)`` (or ``step(X)``, all systems
+        then being the same map), or the callable
         ``step(X, ids) -> X_next``: advances the state pairs ``X`` of shape ``(len(ids), 2, d)``
         (row 0 reference, row 1 perturbed) of the systems ``ids`` by one interval. A system whose
         returned rows are non-finite has diverged: it gets NaN and a reason, the others go on.
@@ -540,6 +548,7 @@ def lyapunov_many(
 
     Other parameters as in :func:`lyapunov`.
     """
+    step = lockstep_function(step)
     X0 = np.array(X0, dtype=float)
     if X0.ndim != 2 or X0.shape[0] < 1 or X0.shape[1] < 1:
         raise ParameterError("X0", X0.shape, "an array of shape (m, d) with m, d >= 1")
@@ -585,12 +594,15 @@ def lyapunovspectrum(
     k: Optional[int] = None,
     transient: int = 0,
     n_segments: int = 10,
+    p: Optional[float] = None,
 ) -> SpectrumResult:
     """The ``k`` largest Lyapunov exponents by QR re-orthonormalisation.
 
     Parameters
     ----------
-    tangent_step : callable
+    tangent_step : model or callable
+        A model (:mod:`analysis.protocol`) with ``tangent(x, p) -> (y, Jx, Jp)``,
+        evaluated at the parameter ``p`` (``Jp`` is not used), or the callable
         ``tangent_step(x) -> (x_next, J)``: advances one state ``x`` (shape
         ``(d,)``) by one interval ``dt`` and returns the new state and the
         Jacobian ``J = d x_next / d x`` of that interval (shape ``(d, d)``),
@@ -606,6 +618,9 @@ def lyapunovspectrum(
         Intervals run first (with QR, so the frame aligns) without accumulating.
     n_segments : int
         Number of consecutive segments for the per-exponent standard error.
+    p : float, optional
+        The parameter passed to a model's ``tangent(x, p)`` (required for a model; must be None
+        for a ``tangent_step`` callable).
 
     Returns
     -------
@@ -614,6 +629,7 @@ def lyapunovspectrum(
         The QR re-orthonormalisation is done after every interval; the sum
         of the ``d`` exponents equals the average of ``log|det J|`` / dt.
     """
+    tangent_step = tangent_step_function(tangent_step, p)
     x = _check_state(x0)
     dt = positive_finite("dt", dt)
     n = integer("n", n, 1)
@@ -624,7 +640,7 @@ def lyapunovspectrum(
         k = d
     k = integer("k", k, 1, d)
     if n < 2 * n_segments:
-        raise ValueError(f"n too small: need n >= 2*n_segments = {2 * n_segments}, got n={n}")
+        raise ParameterError("n", n, f"an integer >= 2*n_segments = {2 * n_segments}", "n too small")
 
     Q = np.eye(d)[:, :k]
     logs = np.empty((n, k))
@@ -635,14 +651,14 @@ def lyapunovspectrum(
         try:
             x_new, J = out
         except (TypeError, ValueError):
-            raise ValueError("tangent_step must return a tuple (x_next, J)") from None
+            raise ParameterError("tangent_step", type(out).__name__, "a tangent_step(x) returning a tuple "
+                                 "(x_next, J)") from None
         x_new = np.asarray(x_new, dtype=float)
         J = np.asarray(J, dtype=float)
         if x_new.shape != (d,) or J.shape != (d, d):
-            raise ValueError(
-                f"tangent_step must return x_next of shape ({d},) and J of shape ({d}, {d}); "
-                f"got {x_new.shape} and {J.shape}"
-            )
+            raise ParameterError("tangent_step", f"x_next of shape {x_new.shape} and J of shape {J.shape}",
+                                 f"a tangent_step(x) returning x_next of shape ({d},) and J of shape "
+                                 f"({d}, {d})")
         if not (np.all(np.isfinite(x_new)) and np.all(np.isfinite(J))):
             reason = (f"overflow/divergence: non-finite state or Jacobian after interval {it}; "
                       "no exponents can be computed")

@@ -71,23 +71,24 @@ class Region:
 def _freqs(f):
     f = np.asarray(f, dtype=float)
     if f.ndim != 1 or f.size < 2:
-        raise ValueError(f"f must be 1-D with at least 2 frequency steps, got shape {f.shape}")
+        raise ParameterError("f", f.shape, "a 1-D array of at least 2 frequency steps", "its shape")
     if not np.all(np.isfinite(f)):
-        raise ValueError("f must be finite (no NaN/inf)")
+        raise ParameterError("f", "non-finite values", "finite (no NaN/inf)")
     df = np.diff(f)
     if not (np.all(df > 0) or np.all(df < 0)):
-        raise ValueError("f must be strictly monotonic (increasing for a sweep up, decreasing for a sweep down)")
+        raise ParameterError("f", "not monotonic", "strictly monotonic (increasing for a sweep up, decreasing for a "
+                             "sweep down)")
     return f
 
 
 def _per_step(name, a, n, nonneg=False):
     a = np.asarray(a, dtype=float)
     if a.shape != (n,):
-        raise ValueError(f"{name} must have shape (len(f),) = ({n},), got shape {a.shape}")
+        raise ParameterError(name, a.shape, f"an array of shape (len(f),) = ({n},)", "its shape")
     if not np.all(np.isfinite(a)):
-        raise ValueError(f"{name} must be finite (no NaN/inf)")
+        raise ParameterError(name, "non-finite values", "finite (no NaN/inf)")
     if nonneg and np.any(a < 0):
-        raise ValueError(f"{name} must be >= 0")
+        raise ParameterError(name, float(a.min()), ">= 0 at every step", "its smallest value")
     return a
 
 
@@ -188,9 +189,10 @@ def find_regions(f, spread, amp, *, period=None, rtol=1e-3, atol=0.0, min_steps=
     if period is not None:
         p = np.asarray(period)
         if p.shape != (n,):
-            raise ValueError(f"period must have shape (len(f),) = ({n},), got shape {p.shape}")
+            raise ParameterError("period", p.shape, f"an array of shape (len(f),) = ({n},)", "its shape")
         if not (np.issubdtype(p.dtype, np.integer) or np.all(np.mod(p, 1) == 0)) or np.any(p < 0):
-            raise ValueError("period must hold integers >= 0 (1 = period-1, 0 = not periodic)")
+            raise ParameterError("period", "non-integer or negative values",
+                                 "integers >= 0 (1 = period-1, 0 = not periodic)")
         p = p.astype(int)
         kinds = [None if pi == 1 else ("irregular" if pi == 0 else f"period-{pi}") for pi in p]
     else:
@@ -221,9 +223,9 @@ def _points(points):
     if y.ndim == 1:
         y = y[:, None]
     if y.ndim != 2 or y.shape[0] < 1:
-        raise ValueError(f"points must have shape (M,) or (M, d) with M >= 1, got shape {np.shape(points)}")
+        raise ParameterError("points", np.shape(points), "an array of shape (M,) or (M, d) with M >= 1", "its shape")
     if not np.all(np.isfinite(y)):
-        raise ValueError("points must be finite (no NaN/inf)")
+        raise ParameterError("points", "non-finite values", "finite (no NaN/inf)")
     return y
 
 

@@ -8,7 +8,7 @@ property and the entity paths. The exact state lives in float64 scalar columns (
 /state/t, /state/q/<coord>, /state/qdot/<coord>, /state/road/<corner>, aligned by the ``sample``
 sequence timeline; the coordinate names come from the recording itself (its metadata's
 ``state_order``, else the entities present). The file must carry the project's marker (recording
-property ``fullcar_mj``); missing, corrupt and foreign files raise FileNotFoundError / ValueError
+property ``fullcar_mj``); missing, corrupt and foreign files raise FileNotFoundError / ParameterError (a ValueError naming the path)
 with a one-line message that names the file.
 """
 
@@ -20,6 +20,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+
+from .validate import ParameterError
 
 #: identifies a recording made by this project (stored in the recording property PROPERTY)
 MARKER = "fullcar-mj/recording/v1"
@@ -60,15 +62,21 @@ def _open_stream(path, content=None):
     return stream if content is None else stream.filter(content=content)
 
 
-def _unreadable(path, e) -> ValueError:
+def _bad_file(path, what: str) -> ParameterError:
+    """A file that is not a (complete) recording of this project: a ParameterError naming the path
+    argument, the file and what is wrong with it."""
+    return ParameterError("path", str(path), "a rerun recording written by fullcar_mj", what)
+
+
+def _unreadable(path, e) -> ParameterError:
     first = (str(e).strip().splitlines() or [type(e).__name__])[0]
-    return ValueError(f"{path}: not a readable rerun recording ({first[:200]})")
+    return _bad_file(path, f"not a readable rerun recording ({first[:200]})")
 
 
 def iter_batches(path, content=None):
     """The record batches of the recording in `path`, one chunk at a time (bounded memory), as
     (entity_path, pyarrow.RecordBatch); `content`: rerun entity path filters (e.g. ["/state/**"]).
-    A missing file raises FileNotFoundError, an unreadable one ValueError, each naming the file."""
+    A missing file raises FileNotFoundError, an unreadable one ParameterError (a ValueError), each naming the file."""
     with warnings.catch_warnings():  # a file without footer (truncated, or old) is still scanned
         warnings.filterwarnings("ignore", message=".*no footer.*")
         try:
@@ -100,7 +108,7 @@ def read_chunks(path, content=None) -> list:
     except Exception as e:  # rerun raises various errors for garbage; reduce them to one line
         raise _unreadable(path, e) from None
     if not chunks and content is None:
-        raise ValueError(f"{path}: not a readable rerun recording (no data in it)")
+        raise _bad_file(path, "not a readable rerun recording (no data in it)")
     return chunks
 
 
@@ -124,7 +132,7 @@ def _first_string(batches, column):
 
 
 def read_meta(path, entities=None) -> dict:
-    """The metadata dict stored by the project; ValueError if the file lacks the project marker.
+    """The metadata dict stored by the project; ParameterError (a ValueError) if the file lacks the project marker.
     Without `entities` only the recording property is read (fast on large files)."""
     if entities is None:
         props = [b for ent, b in iter_batches(path, [_PROPERTY_PATH]) if ent == _PROPERTY_PATH]
@@ -133,12 +141,12 @@ def read_meta(path, entities=None) -> dict:
     marker = _first_string(props, "marker")
     if marker != MARKER:
         found = f"marker {marker!r}" if marker else "no fullcar_mj marker"
-        raise ValueError(f"{path}: not a fullcar_mj recording ({found}; expected {MARKER!r})")
+        raise _bad_file(path, f"not a fullcar_mj recording ({found}; expected {MARKER!r})")
     text = _first_string(props, "meta")
     try:
         return json.loads(text) if text else {}
     except json.JSONDecodeError:
-        raise ValueError(f"{path}: fullcar_mj recording with unreadable metadata JSON") from None
+        raise _bad_file(path, "fullcar_mj recording with unreadable metadata JSON") from None
 
 
 def _children(entities, root: str) -> list[str]:
@@ -159,7 +167,7 @@ def _scalar_values(path, ent, b):
     col = b.column("Scalars:scalars")
     lens = np.diff(col.offsets.to_numpy())
     if np.any(lens != 1):
-        raise ValueError(f"{path}: {ent} holds {lens.max()} scalars per row, expected 1")
+        raise _bad_file(path, f"{ent} holds {lens.max()} scalars per row, expected 1")
     # copies: a view would keep the whole record batch (row ids, timelines) alive
     return (np.array(b.column("sample").to_numpy(zero_copy_only=False), np.int64),
             np.array(col.flatten().to_numpy(zero_copy_only=False), np.float64))
@@ -168,7 +176,7 @@ def _scalar_values(path, ent, b):
 def _series(path, parts, ent) -> tuple[np.ndarray, np.ndarray]:
     """(sample, values) of a single-scalar entity, sorted by sample."""
     if not parts.get(ent):
-        raise ValueError(f"{path}: fullcar_mj recording without the exact-state column {ent}")
+        raise _bad_file(path, f"fullcar_mj recording without the exact-state column {ent}")
     s = np.concatenate([p[0] for p in parts[ent]])
     v = np.concatenate([p[1] for p in parts[ent]])
     if np.all(np.diff(s) > 0):
@@ -195,19 +203,19 @@ def load_trajectory(path) -> RecordedTrajectory:
     meta = read_meta(path, {_PROPERTY_PATH: props})
     sample, t = _series(path, parts, f"{STATE}/t")
     if np.any(np.diff(sample) == 0):  # sorted: a duplicate is next to its twin
-        raise ValueError(f"{path}: duplicate samples in /state/t (several trajectories in one file?)")
+        raise _bad_file(path, "duplicate samples in /state/t (several trajectories in one file?)")
 
     def column(ent):
         s, v = _series(path, parts, ent)
         if not np.array_equal(s, sample):
-            raise ValueError(f"{path}: {ent} is not aligned with /state/t ({len(s)} vs {len(sample)} samples)")
+            raise _bad_file(path, f"{ent} is not aligned with /state/t ({len(s)} vs {len(sample)} samples)")
         parts.pop(ent)  # free the pieces as soon as they are joined
         return v
 
     coords = meta.get("state_order") or _children(parts, f"{STATE}/q")
     corners = _children(parts, f"{STATE}/road")
     if not coords or not corners:
-        raise ValueError(f"{path}: fullcar_mj recording without the exact state ({STATE}/q, {STATE}/road)")
+        raise _bad_file(path, f"fullcar_mj recording without the exact state ({STATE}/q, {STATE}/road)")
     q = np.stack([column(f"{STATE}/q/{c}") for c in coords], axis=1)
     qdot = np.stack([column(f"{STATE}/qdot/{c}") for c in coords], axis=1)
     road = np.stack([column(f"{STATE}/road/{c}") for c in corners], axis=1)

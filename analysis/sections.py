@@ -81,35 +81,37 @@ def arrays(traj) -> tuple:
         return traj.t, traj.q, traj.qdot
     if hasattr(traj, "t") and hasattr(traj, "x") and hasattr(traj, "v"):
         return traj.t, traj.x, traj.v
-    raise TypeError(f"arrays: {type(traj).__name__} has neither (t, q, qdot) nor (t, x, v)")
+    raise ParameterError("traj", type(traj).__name__, "a trajectory with attributes (t, q, qdot) or (t, x, v)",
+                         f"arrays: {type(traj).__name__} has neither")
 
 
 def _validate(t, x, v):
-    """Return float arrays t (N,), x (N, d), v (N, d) or raise ValueError."""
+    """Return float arrays t (N,), x (N, d), v (N, d) or raise ParameterError."""
     t = np.asarray(t, dtype=float)
     x = np.asarray(x, dtype=float)
     v = np.asarray(v, dtype=float)
     if t.ndim != 1:
-        raise ValueError(f"t must be 1-D of shape (N,), got shape {t.shape}")
+        raise ParameterError("t", t.shape, "1-D of shape (N,)", "its shape")
     n = t.shape[0]
     if n < 2:
-        raise ValueError(f"t must have at least 2 samples, got {n}")
+        raise ParameterError("t", n, "an array of at least 2 samples", "its length")
     if x.ndim == 1:
         x = x[:, None]
     if v.ndim == 1:
         v = v[:, None]
     if x.ndim != 2 or x.shape[0] != n:
-        raise ValueError(f"x must have shape (N, d) with N = len(t) = {n}, got shape {x.shape}")
+        raise ParameterError("x", x.shape, f"of shape (N, d) with N = len(t) = {n}", "its shape")
     if v.shape != x.shape:
-        raise ValueError(f"v must have the same shape as x {x.shape}, got shape {v.shape}")
+        raise ParameterError("v", v.shape, f"of the same shape as x {x.shape}", "its shape")
     if not np.all(np.isfinite(t)):
-        raise ValueError("t must be finite (no NaN/inf)")
+        raise ParameterError("t", "non-finite values", "finite (no NaN/inf)")
     dt = np.diff(t)
     if np.any(dt <= 0):
         i = int(np.argmax(dt <= 0))
-        raise ValueError(f"t must be strictly increasing; t[{i + 1}] = {t[i + 1]!r} <= t[{i}] = {t[i]!r}")
+        raise ParameterError("t", "not increasing", "strictly increasing",
+                             f"t[{i + 1}] = {t[i + 1]!r} <= t[{i}] = {t[i]!r}")
     if not (np.all(np.isfinite(x)) and np.all(np.isfinite(v))):
-        raise ValueError("x and v must be finite (no NaN/inf)")
+        raise ParameterError("x, v", "non-finite values", "finite (no NaN/inf)")
     return t, x, v
 
 
@@ -199,7 +201,7 @@ def stroboscopic(t, x, v, period, t0=0.0, *, t_start=None, atol=None) -> Section
 
     Raises
     ------
-    ValueError
+    ParameterError (a ValueError)
         Bad shapes, non-monotonic ``t``, ``period <= 0``, ``atol < 0``, or no strobe
         instant inside ``[t_start, t[-1]]``.
     """
@@ -214,7 +216,7 @@ def stroboscopic(t, x, v, period, t0=0.0, *, t_start=None, atol=None) -> Section
     else:
         t_start = finite("t_start", t_start)
         if t_start > t_end:
-            raise ValueError(f"t_start must be <= t[-1] = {t_end!r}, got {t_start!r}")
+            raise ParameterError("t_start", t_start, f"<= t[-1] = {t_end!r}")
         t_lo = max(t_start, t_first)
 
     # candidate strobe indices (one spare on each side; the tolerance test below decides)
@@ -235,10 +237,9 @@ def stroboscopic(t, x, v, period, t0=0.0, *, t_start=None, atol=None) -> Section
     inside = (ts > t_first) & (ts < t_end)
     keep = (exact | inside) & (ts >= t_lo - tol)
     if not np.any(keep):
-        raise ValueError(
-            f"no strobe instant t0 + k*period (t0={t0!r}, period={period!r}) in "
-            f"[t_start, t_end] = [{t_lo!r}, {t_end!r}]; period must be shorter than the data span"
-        )
+        raise ParameterError("period", period, "shorter than the data span",
+                             f"no strobe instant t0 + k*period (t0={t0!r}, period={period!r}) in "
+                             f"[t_start, t_end] = [{t_lo!r}, {t_end!r}]")
     k, ts, j, near, exact = k[keep], ts[keep], j[keep], near[keep], exact[keep]
 
     xs = np.empty((len(ts), x.shape[1]))
@@ -287,14 +288,14 @@ def poincaresos(t, x, v, coord, level=0.0, direction=1, *, of="x") -> Section:
 
     Raises
     ------
-    ValueError
+    ParameterError (a ValueError)
         Bad shapes/arguments, or the coordinate never reaches ``level`` (message gives
         the coordinate's range).
     """
     t, x, v = _validate(t, x, v)
     d = x.shape[1]
     if of not in ("x", "v"):
-        raise ValueError(f"of must be 'x' or 'v', got {of!r}")
+        raise ParameterError("of", of, "'x' or 'v'")
     coord = integer("coord", coord, 0, d - 1)
     level = finite("level", level)
     if isinstance(direction, (bool, np.bool_)) or direction not in (-1, 0, 1):
@@ -304,9 +305,9 @@ def poincaresos(t, x, v, coord, level=0.0, direction=1, *, of="x") -> Section:
     y = (x if of == "x" else v)[:, coord]
     lo, hi = float(y.min()), float(y.max())
     if not (lo <= level <= hi) or lo == hi:
-        raise ValueError(
-            f"{of}[:, {coord}] never crosses level {level!r}: its range over the data is [{lo!r}, {hi!r}]"
-        )
+        raise ParameterError("level", level, f"a level inside the range of {of}[:, {coord}] over the data",
+                             f"{of}[:, {coord}] never crosses level {level!r}: its range over the data is "
+                             f"[{lo!r}, {hi!r}]")
     g = y - level
     up = (g[:-1] < 0) & (g[1:] >= 0)
     down = (g[:-1] > 0) & (g[1:] <= 0)

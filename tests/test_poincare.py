@@ -9,6 +9,7 @@ from scipy.integrate import solve_ivp
 from scipy.interpolate import CubicHermiteSpline
 
 from analysis.sections import Section, accel_estimate, arrays, hermite_eval, poincaresos, stroboscopic
+from analysis.validate import ParameterError
 
 # ----------------------------------------------------------------------------- linear forced oscillator
 
@@ -212,7 +213,7 @@ def test_trajectory_objects_through_arrays():
     # a Section is itself a (t, x, v) object
     dense = Section(t=t, x=q, v=qdot, k=np.arange(t.size))
     assert np.array_equal(poincaresos(*arrays(dense), 0, 0.0, 0).t, poincaresos(t, q, qdot, 0, 0.0, 0).t)
-    with pytest.raises(TypeError, match="neither"):
+    with pytest.raises(ParameterError, match="traj must be a trajectory with attributes .*neither"):
         arrays(SimpleNamespace(t=t, q=q))
     with pytest.raises(TypeError):
         stroboscopic(traj, 2 * math.pi)  # the section functions take arrays only
@@ -224,9 +225,9 @@ def test_trajectory_objects_through_arrays():
 def test_bad_input_raises_value_error():
     t = np.linspace(0, 10, 101)
     x, v = np.sin(t), np.cos(t)
-    with pytest.raises(ValueError, match=r"x must have shape \(N, d\)"):
+    with pytest.raises(ParameterError, match=r"x must be of shape \(N, d\) with N = len\(t\) = 101, got \(100, 1\)"):
         stroboscopic(t, x[:-1], v[:-1], 1.0)
-    with pytest.raises(ValueError, match="v must have the same shape"):
+    with pytest.raises(ParameterError, match=r"v must be of the same shape as x \(101, 1\), got \(100, 1\)"):
         stroboscopic(t, x, v[:-1], 1.0)
     bad_t = t.copy()
     bad_t[50] = bad_t[48]

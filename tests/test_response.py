@@ -8,6 +8,7 @@ import pytest
 from scipy.optimize import brentq
 
 from analysis.frequency_response import Jump, Region, find_jumps, find_regions, strobe_spread
+from analysis.validate import ParameterError
 
 # ----------------------------------------------------------------------------- Duffing: harmonic balance
 # x'' + 2 zeta x' + x + gamma x^3 = F cos(Omega t).  With these values the nonlinearity at the upper
@@ -234,9 +235,9 @@ def test_strobe_spread():
 def test_bad_input_raises_value_error():
     f = np.linspace(1, 2, 11)
     a = np.ones(11)
-    with pytest.raises(ValueError, match="amp must have shape"):
+    with pytest.raises(ParameterError, match=r"amp must be an array of shape \(len\(f\),\) = \(11,\), got \(10,\)"):
         find_jumps(f, a[:-1])
-    with pytest.raises(ValueError, match="strictly monotonic"):
+    with pytest.raises(ParameterError, match="f must be strictly monotonic"):
         find_jumps(np.r_[f[:5], f[4:9], f[10]], a)
     with pytest.raises(ValueError, match="at least 2"):
         find_jumps(f[:1], a[:1])
@@ -248,13 +249,13 @@ def test_bad_input_raises_value_error():
         find_jumps(f, a, local_factor=0.5)
     with pytest.raises(ValueError, match="window must be an integer >= 1"):
         find_jumps(f, a, window=0)
-    with pytest.raises(ValueError, match="spread must be >= 0"):
+    with pytest.raises(ParameterError, match=r"spread must be >= 0 at every step, got -1\.0"):
         find_regions(f, -a, a)
-    with pytest.raises(ValueError, match="spread must have shape"):
+    with pytest.raises(ParameterError, match=r"spread must be an array of shape \(len\(f\),\) = \(11,\), got \(3,\)"):
         find_regions(f, a[:3], a)
-    with pytest.raises(ValueError, match="period must hold integers >= 0"):
+    with pytest.raises(ParameterError, match="period must be integers >= 0"):
         find_regions(f, a, a, period=np.full(11, 1.5))
-    with pytest.raises(ValueError, match="period must have shape"):
+    with pytest.raises(ParameterError, match=r"period must be an array of shape \(len\(f\),\) = \(11,\), got \(3,\)"):
         find_regions(f, a, a, period=np.ones(3, dtype=int))
     with pytest.raises(ValueError, match="min_steps"):
         find_regions(f, a, a, min_steps=0)
