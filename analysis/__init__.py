@@ -1,8 +1,9 @@
 """Engine-agnostic analysis of forced oscillators (numpy/scipy only; never MuJoCo, never a cluster).
 
-Inputs are plain arrays (t, x, v, strobe points) or the step / tangent-map protocol of a map:
-``step(X) -> X_next`` advances states one interval, ``tangent_step(x) -> (x_next, J)`` also
-returns the Jacobian. One module per concept:
+Inputs are plain arrays (t, x, v, strobe points) or a model of a map (:mod:`analysis.protocol`):
+``step(X) -> X_next`` advances states one interval, ``step_many(X, ids)`` many systems in lockstep,
+``tangent(x, p) -> (y, Jx, Jp)`` also returns the Jacobians (the old plain callables are still
+accepted). One module per concept:
 
 * :mod:`analysis.sections` -- Poincare sections: ``stroboscopic`` and hyperplane ``poincaresos``;
 * :mod:`analysis.periodicity` -- ``recurrence_period``, the one periodicity detector;
@@ -10,8 +11,12 @@ returns the Jacobian. One module per concept:
 * :mod:`analysis.exponents` -- ``lyapunov``, ``lyapunov_many``, ``lyapunovspectrum``, ``wolf``;
 * :mod:`analysis.frequency_response` -- jumps and non-period-1 regions of stepped-sine sweeps;
 * :mod:`analysis.recording` -- the rerun recording format, read back without MuJoCo;
-* :mod:`analysis.validate` -- ``ParameterError`` and the argument checks every layer uses.
+* :mod:`analysis.validate` -- ``ParameterError`` and the argument checks every layer uses;
+* :mod:`analysis.continuation` -- ``shoot``, ``floquet``, ``continuation``, ``switch_period_doubling``
+  (a package: branch, newton, detection, palc, switching);
+* :mod:`analysis.protocol` -- the model protocol and adapters; :mod:`analysis.results` -- ``Result``.
 
-Results share one vocabulary: ``ok`` (did it work), ``reason`` (why not; empty when ok) and
-``units``; exponents are in nats per unit of time with ``*_bits`` views.
+Results derive from :class:`analysis.results.Result` and share one vocabulary: ``ok`` (did it
+work), ``reason`` (why not; empty when ok) and ``units``; exponents are in nats per unit of time
+with ``*_bits`` views.
 """

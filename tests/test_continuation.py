@@ -8,6 +8,7 @@ same stages applied to the state, the fundamental matrix and the parameter sensi
 and Jp are the exact derivatives of the discrete map) or scipy's DOP853 at rtol = atol = 1e-12.
 """
 
+import dataclasses
 import math
 
 import numpy as np
@@ -15,7 +16,7 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from analysis.continuation import (BRANCH_POINT, FOLD, NEIMARK_SACKER, PERIOD_DOUBLING, Branch,
-                                   continuation, floquet, shoot, switch_period_doubling)
+                                   ContinuationPar, continuation, floquet, shoot, switch_period_doubling)
 from analysis.validate import ParameterError
 
 
@@ -525,6 +526,43 @@ def test_bad_input_raises_parameter_errors():
     with pytest.raises(ParameterError) as e:
         switch_period_doubling(logistic, br.special[0], 3.6, dss=0.1)
     assert e.value.name == "dss"
+
+
+def test_options_are_a_continuation_par_kept_on_the_branch():
+    # the keywords build a ContinuationPar; options= is the same run
+    kw = continuation(logistic, [0.6], 2.5, 3.6, ds_max=0.02)
+    opt = continuation(logistic, [0.6], 2.5, 3.6, options=ContinuationPar(ds_max=0.02))
+    assert kw.options == opt.options == ContinuationPar(ds_max=0.02)
+    assert np.array_equal(kw.values, opt.values) and np.array_equal(kw.x, opt.x)
+    assert kw.tangent_calls == opt.tangent_calls
+    # a keyword replaces one option of options=
+    both = continuation(logistic, [0.6], 2.5, 3.6, options=ContinuationPar(ds_max=0.02), max_steps=3)
+    assert both.options == ContinuationPar(ds_max=0.02, max_steps=3) and len(both.values) == 4
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        kw.options.ds = 0.5
+    # the located points carry the options of their branch; the switched branch starts from them
+    pd = kw.special_of(PERIOD_DOUBLING)[0]
+    assert pd.options == kw.options
+    child = switch_period_doubling(logistic, pd, 3.4)
+    assert child.options == kw.options and np.all(np.diff(child.values) <= 0.02 + 1e-12)
+    short = switch_period_doubling(logistic, pd, 3.4, max_steps=2)
+    assert short.options == dataclasses.replace(kw.options, max_steps=2) and len(short.values) == 3
+    # bad options name what was passed
+    with pytest.raises(ParameterError, match=r"ds = 0\.5 > ds_max = 0\.1") as e:
+        ContinuationPar(ds=0.5, ds_max=0.1)
+    assert e.value.name == "ds" and e.value.value == 0.5
+    with pytest.raises(ParameterError, match=r"ds = 1e-08 < ds_min = 1e-07") as e:
+        continuation(logistic, [0.6], 2.5, 3.6, ds=1e-8)
+    assert e.value.name == "ds"
+    with pytest.raises(ParameterError, match=r"ds_min = 0\.2 > ds_max = 0\.1") as e:
+        ContinuationPar(ds_min=0.2, ds_max=0.1)
+    assert e.value.name == "ds_min"
+    with pytest.raises(ParameterError) as e:
+        continuation(logistic, [0.6], 2.5, 3.6, dss=0.1)
+    assert e.value.name == "dss"
+    with pytest.raises(ParameterError) as e:
+        continuation(logistic, [0.6], 2.5, 3.6, options=dict(ds=0.1))
+    assert e.value.name == "options"
 
 
 # --------------------------------------------------------------------------
