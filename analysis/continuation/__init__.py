@@ -108,7 +108,9 @@ Definitions and tolerances
   or crosses it): beyond it the branch would only go round the same orbits again or retrace the
   period-k branch as fixed points of ``P^2k``. A note says where.
 
-Results use the project's vocabulary: ``ok``, ``reason`` (empty when ok) and ``units``. Invalid
+Results derive from :class:`analysis.results.Result`: ``ok``, ``reason`` (empty when ok) and
+``units``; a Branch and its special points keep the :class:`ContinuationPar` they were computed
+with (``options``). Invalid
 arguments raise :class:`~analysis.validate.ParameterError` naming the argument and its allowed
 range; numerical failure (no convergence, divergence, singular Jacobian) is ``ok = False`` with a
 ``reason`` -- never a last iterate presented as converged.
