@@ -18,6 +18,9 @@ __all__ = ["FOLD", "PERIOD_DOUBLING", "NEIMARK_SACKER", "BRANCH_POINT", "STOP_RE
 
 FOLD, PERIOD_DOUBLING, NEIMARK_SACKER, BRANCH_POINT = ("fold", "period-doubling", "neimark-sacker",
                                                        "branch-point")
+#: the one table of the kinds of special points: kind -> (AUTO-07p's label, the name in prose)
+KINDS = {FOLD: ("LP", "fold"), PERIOD_DOUBLING: ("PD", "period doubling"),
+         NEIMARK_SACKER: ("NS", "Neimark-Sacker"), BRANCH_POINT: ("BP", "branch point")}
 
 #: the stop reasons of a Branch: range end reached at p_stop, range left through p0's side after a
 #: turn, step budget used up, a switched period-2k branch merged back into a period-k orbit (at

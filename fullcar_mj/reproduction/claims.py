@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from analysis.classify import MAX_PERIOD, PERIOD_TOL
+from analysis.continuation import KINDS
 from analysis.periodicity import recurrence_period
 
 from ..model import COORDINATES
@@ -256,8 +257,6 @@ def claims_for(stage: str, folder: Path, others: dict | None = None) -> list[Cla
 #: a jump of Fig. 3 (Hz) or an edge of a Fig. 4 band (deg) counts as explained by a bifurcation of
 #: the continued orbits within the margins the brute-force claims use
 ORBIT_MATCH_HZ, ORBIT_MATCH_DEG = MATCH_TOL, 2 * BAND_GAP_DEG
-_KIND_NAMES = {"fold": "fold", "period-doubling": "period doubling", "neimark-sacker": "Neimark-Sacker",
-               "branch-point": "branch point"}
 
 
 def bifurcation_rows(folder: Path) -> list[dict]:
@@ -271,7 +270,7 @@ def bifurcation_rows(folder: Path) -> list[dict]:
 def describe_bifurcation(r: dict, unit: str) -> str:
     torus = f", torus {float(r['torus_freq_hz']):.3g} Hz" if r["torus_freq_hz"] else ""
     mu = complex(float(r["mu_re"]), float(r["mu_im"]))
-    return (f"{_KIND_NAMES.get(r['kind'], r['kind'])} of the period-{r['branch_period']} orbit at {r['value']:.4f} "
+    return (f"{KINDS[r['kind']][1] if r['kind'] in KINDS else r['kind']} of the period-{r['branch_period']} orbit at {r['value']:.4f} "
             f"{unit} (mu = {mu.real:.3f}{mu.imag:+.3f}i{torus})")
 
 
@@ -320,7 +319,7 @@ def jump_claims(folder: Path, sweep_folder: Path | None = None) -> list[Claim]:
             ours, diff = describe_bifurcation(near_any, "Hz"), f"{near_any['value'] - f:+.3f} Hz"
             reading = (f"no fold within {ORBIT_MATCH_HZ:g} Hz"
                        + (f" (nearest at {near_fold['value']:.4f} Hz)" if near_fold else "")
-                       + f": the jump sits at a {_KIND_NAMES[near_any['kind']]} instead, where the orbit loses "
+                       + f": the jump sits at a {KINDS[near_any['kind']][1]} instead, where the orbit loses "
                          "stability to a " + ("period-2 orbit" if near_any["kind"] == "period-doubling" else
                                               "torus (beating)" if near_any["kind"] == "neimark-sacker" else
                                               "nearby orbit"))

@@ -13,6 +13,7 @@ from matplotlib.lines import Line2D
 from matplotlib.patches import Patch
 from matplotlib.ticker import MaxNLocator
 
+from analysis.continuation import KINDS
 from analysis.exponents import BITS_PER_NAT
 
 from ..model import COORDINATES, CORNERS, PARAM_UNITS, UNITS, Params, unit_of
@@ -388,7 +389,6 @@ def lyapunov_scan(values, lam, err, labels, strobe_zs, param: str, meta: dict, s
     return fig
 
 
-_SPECIAL_LABELS = {"fold": "LP", "period-doubling": "PD", "neimark-sacker": "NS", "branch-point": "BP"}
 
 
 def read_overlay(path) -> dict:
@@ -413,7 +413,7 @@ def _special_marks(rows, ax, share: float = 0.01, stagger: float = 0.04) -> list
     `share` of the x range to their neighbour form one cluster, drawn once as e.g. 'LP×3 PD' at
     its first value; clusters closer than `stagger` of the range alternate between levels 0 and 1,
     so that labels never overprint."""
-    found = sorted((float(r[2]), _SPECIAL_LABELS.get(r[0], r[0])) for r in rows)
+    found = sorted((float(r[2]), KINDS[r[0]][0] if r[0] in KINDS else r[0]) for r in rows)
     if not found:
         return []
     lo, hi = ax.get_xlim()

@@ -37,6 +37,7 @@ import rerun.blueprint as rrb
 from matplotlib import colormaps
 from matplotlib.colors import to_rgb
 
+from analysis.continuation import KINDS
 from analysis.recording import BIFURCATION, BRANCHES, CHAOSMAP, MARKER, META, POINCARE, PROPERTY, STATE, WORLD
 
 from ..model import COORDINATES, CORNERS, UNITS, ParameterError, base_model, unit_of
@@ -351,11 +352,10 @@ def log_branches(rec: rr.RecordingStream, values, amplitude, stable, specials, p
     values, amp, stable = np.asarray(values, float), np.asarray(amplitude, float), np.asarray(stable, bool)
     if amp.shape != (len(values), len(COORDINATES)) or stable.shape != values.shape:
         raise ValueError(f"log_branches: amplitude must be (n, 7) and stable (n,), got {amp.shape}, {stable.shape}")
-    short = {"fold": "LP", "period-doubling": "PD", "neimark-sacker": "NS", "branch-point": "BP"}
     for j, c in enumerate(COORDINATES):
         xy = np.stack([values, amp[:, j]], axis=1)
         marks = [(float(v), float(a[j])) for _, v, a in specials]
-        labels = [f"{short.get(k, k)} {v:.5g}" for k, v, _ in specials]
+        labels = [f"{KINDS[k][0] if k in KINDS else k} {v:.5g}" for k, v, _ in specials]
         _log_cloud(rec, root, c, xy[stable], (20, 20, 20),
                    extra=[("unstable", xy[~stable], (230, 120, 20), None)]
                    + ([("special", marks, (200, 30, 30), labels)] if marks else []))

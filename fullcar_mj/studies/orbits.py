@@ -16,7 +16,6 @@ from analysis.validate import integer
 from ..engine import ParameterTangent, strobe
 from ..model import ParameterError, Params, Road
 
-KINDS = ("fold", "period-doubling", "neimark-sacker", "branch-point")
 TABLE_HEADER = ["kind", "param", "value", "mu_re", "mu_im", "abs_mu", "torus_freq_hz", "branch_period"]
 #: continuation tolerances (docs/continuation.md): |P^k(x) - x| <= TOL (state units, absolute), and
 #: the special points located to LOCATE_TOL in the parameter's units
