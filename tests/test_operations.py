@@ -116,3 +116,18 @@ def test_a_scheduler_file_of_a_wrong_service_is_probed_like_its_address(tmp_path
         rc = cli.run(chaosmap.main, SMALL_MAP + ["--scheduler", str(f), "--connect-timeout", "1",
                                                  "--out", str(tmp_path / "x")])
     one_line(capsys, rc, "--scheduler", "no Dask handshake")
+
+
+def test_a_stiff_car_linearizes_and_its_wheel_hop_is_the_one_mass_estimate():
+    """natural_frequencies takes no step and no steps_per_period, so a stiff tyre is no reason to
+    refuse it (it once failed naming steps_per_period). With rigid-ish tyres (1e10 N/m) the wheel
+    hops against its tyre alone: the top frequency is the one-mass estimate sqrt(k_eff/m_u)/(2 pi)
+    of the static linearization (body coupling is 1e-5 of it)."""
+    import math
+
+    import fullcar_mj as fc
+    from fullcar_mj.model import max_frequency
+    stiff = fc.Params(k_tf=1e10, k_tr=1e10)
+    top = fc.natural_frequencies(stiff)[-1]
+    assert top == pytest.approx(max_frequency(stiff) / (2 * math.pi), rel=1e-4)
+    assert fc.linearize(stiff).shape == (14, 14)

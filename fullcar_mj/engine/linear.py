@@ -10,7 +10,8 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
-from ..model import QPOS_OF_PUBLIC_14, Params, Road, build_model, initial_state, qpos_from_public
+from ..model import (MAX_OMEGA_DT, QPOS_OF_PUBLIC_14, Params, Road, build_model, initial_state, max_frequency,
+                     qpos_from_public)
 from . import callback
 
 
@@ -19,7 +20,9 @@ def linearize(params: Params | None = None, road: Road | None = None, q=None, qd
     """Continuous-time Jacobian d(qdot, qddot)/d(q, qdot) (14, 14, public order) of the MuJoCo
     model at state (q, qdot) (default: rest) and time t."""
     params, road = params or Params(), road or Road()
-    m = build_model(params, road, kinematics=kinematics)
+    # nothing is stepped here: any valid RK4 step will do, so take the largest one (a stiff car is
+    # no reason to refuse a linearization, and steps_per_period is no argument of this function)
+    m = build_model(params, road, kinematics=kinematics, timestep=MAX_OMEGA_DT / max_frequency(params))
     d = mujoco.MjData(m)
     x = initial_state(q, qdot)
     x0 = np.concatenate([qpos_from_public(x[:7]), qpos_from_public(x[7:])])
