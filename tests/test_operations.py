@@ -131,3 +131,36 @@ def test_a_stiff_car_linearizes_and_its_wheel_hop_is_the_one_mass_estimate():
     top = fc.natural_frequencies(stiff)[-1]
     assert top == pytest.approx(max_frequency(stiff) / (2 * math.pi), rel=1e-4)
     assert fc.linearize(stiff).shape == (14, 14)
+
+
+def run_job(module, *argv, timeout=300):
+    env = {**os.environ, "FULLCAR_NO_PROGRESS": "1", "MPLBACKEND": "Agg"}
+    return subprocess.run([sys.executable, "-m", module, *argv], capture_output=True, env=env, cwd=ROOT,
+                          timeout=timeout)
+
+
+def test_a_path_of_undecodable_bytes_works_or_is_one_line(tmp_path):
+    """Any name the OS accepts: a folder whose name is not UTF-8 gets the outputs (and is printed
+    as its bytes); rerun, which writes UTF-8 paths only, refuses one in one line."""
+    odd = os.fsdecode(os.fsencode(tmp_path) + b"/caf\xe9-\xff")  # Latin-1 bytes: a str with surrogates
+    r = run_job("fullcar_mj.timeresponse", "--start", "1", "--stop", "2", "--out", odd)
+    assert r.returncode == 0 and b"Traceback" not in r.stderr, r.stderr.decode(errors="replace")
+    assert sorted(os.listdir(odd)) == ["timeresponse.npz", "timeresponse.png"]
+    assert os.fsencode(odd) in r.stdout  # the bytes of the name, not a replacement character
+    r = run_job("fullcar_mj.replay", "--duration", "1", "--rrd", odd + ".rrd")
+    assert r.returncode == 2 and r.stderr.count(b"\n") == 1 and b"UTF-8" in r.stderr, r.stderr
+    assert not os.path.exists(odd + ".rrd")
+
+
+def test_a_finished_run_leaves_no_lock_file_and_a_held_folder_is_still_refused(tmp_path):
+    from fullcar_mj.shell import output
+    folder = tmp_path / "out"
+    output.claim(folder)
+    held = subprocess.run([sys.executable, "-c", "import sys; from fullcar_mj.shell import output; "
+                           f"output.claim({str(folder)!r})"], capture_output=True, text=True, cwd=ROOT)
+    assert held.returncode != 0 and "locked by pid" in held.stderr, held.stderr
+    output.release_claims()
+    assert list(folder.iterdir()) == []  # the lock went with the run
+    again = subprocess.run([sys.executable, "-c", "from fullcar_mj.shell import output; "
+                            f"output.claim({str(folder)!r}); output.release_claims()"], cwd=ROOT)
+    assert again.returncode == 0 and list(folder.iterdir()) == []

@@ -409,6 +409,11 @@ def run(main: Callable[[list[str] | None], int], argv: list[str] | None = None) 
     spec = getattr(module, "__spec__", None)  # python -m runs a job as __main__; its spec keeps the name
     name = prog(spec.name if spec is not None else main.__module__)
     t0 = time.perf_counter()
+    for stream in (sys.stdout, sys.stderr):  # a path of undecodable bytes is printed as those bytes
+        try:
+            stream.reconfigure(errors="surrogateescape")
+        except (AttributeError, ValueError, OSError):  # not a text stream of ours (a test's capture)
+            pass
     try:
         return main(argv)
     except (ParameterError, DivergenceError, JobFailed) as e:

@@ -139,7 +139,7 @@ def check_folder(folder) -> Path:
     if not str(folder).strip():
         raise ParameterError("--out", str(folder), "a folder name", "empty")
     limit = os.pathconf("/", "PC_NAME_MAX")
-    long = [part for part in folder.parts if len(part.encode()) > limit]
+    long = [part for part in folder.parts if len(os.fsencode(part)) > limit]  # the bytes the OS gets
     if long:
         raise ParameterError("--out", str(folder), f"names of at most {limit} bytes", f"{long[0][:40]}... is longer")
     if folder.exists() and not folder.is_dir():
@@ -165,14 +165,21 @@ def claim(folder, outputs: tuple = (), *, resume: bool = False) -> Path:
     folder = check_folder(folder)
     created = not folder.exists()
     folder.mkdir(parents=True, exist_ok=True)
-    fd = os.open(folder / LOCK, os.O_CREAT | os.O_RDWR, 0o644)
-    try:
-        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-    except OSError:
-        holder = os.read(fd, 64).decode(errors="replace").strip() or "another process"
+    while True:
+        fd = os.open(folder / LOCK, os.O_CREAT | os.O_RDWR, 0o644)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            holder = os.read(fd, 64).decode(errors="replace").strip() or "another process"
+            os.close(fd)
+            raise ParameterError("--out", str(folder), "a folder no other run is writing into",
+                                 f"it is locked by {holder}") from None
+        try:  # the run that held it may have removed the file between our open and our lock
+            if os.stat(folder / LOCK).st_ino == os.fstat(fd).st_ino:
+                break
+        except FileNotFoundError:
+            pass
         os.close(fd)
-        raise ParameterError("--out", str(folder), "a folder no other run is writing into",
-                             f"it is locked by {holder}") from None
     os.ftruncate(fd, 0)
     os.write(fd, f"pid {os.getpid()}".encode())
     _CLAIMS.append((folder, fd, created))
@@ -188,15 +195,20 @@ def claims_held() -> int:
 
 
 def release_claims(mark: int = 0, ok: bool = True) -> None:
-    """Unlock the folders claimed after `mark`; one created by a run that failed is removed again
-    if nothing but the lock is in it."""
+    """Unlock the folders claimed after `mark` and remove their lock files (while still holding
+    the lock: a run waiting to claim the folder then checks that the file it locked is still the
+    one there); a folder created by a run that failed is removed again if it is left empty."""
     while len(_CLAIMS) > mark:
         folder, fd, created = _CLAIMS.pop()
-        if not ok and created and [p.name for p in folder.iterdir()] == [LOCK]:
+        try:
             (folder / LOCK).unlink(missing_ok=True)
-            folder.rmdir()
-        fcntl.flock(fd, fcntl.LOCK_UN)
-        os.close(fd)
+            if not ok and created and not any(folder.iterdir()):
+                folder.rmdir()
+        except OSError:  # a folder removed or made read-only under us: nothing left to tidy
+            pass
+        finally:
+            fcntl.flock(fd, fcntl.LOCK_UN)
+            os.close(fd)
 
 
 @contextlib.contextmanager

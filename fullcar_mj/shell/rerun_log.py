@@ -86,6 +86,11 @@ def check_target(args) -> None:
     if getattr(args, "spawn", False):
         check_display("--spawn", True, "left out where the viewer cannot open")
     if getattr(args, "rrd", None):
+        try:  # rerun's writer takes UTF-8 paths only (a name of undecodable bytes is a str with surrogates)
+            str(args.rrd).encode("utf-8")
+        except UnicodeEncodeError:
+            raise ParameterError("--rrd", args.rrd, "a path whose name is valid UTF-8 (rerun writes no others)",
+                                 "rename it, or write to another name") from None
         try:
             output.check_folder(Path(args.rrd).parent)
         except ParameterError as e:
