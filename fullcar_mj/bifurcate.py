@@ -53,6 +53,8 @@ def build_parser() -> cli.ArgumentParser:
     runner.add_arguments(p, default=None)
     rerun_log.add_arguments(p)
     cli.option(p, "--out", cli.Text("a folder"), default=str(DEFAULT_OUT), help=f"output folder (default {DEFAULT_OUT})")
+    p.add_argument("--resume", action="store_true", help="continue an interrupted run: the values finished in "
+                   "--out/bifurcation.npz (made with the same settings) are kept, the others computed")
     return p
 
 
@@ -67,6 +69,18 @@ def follow_order(values: np.ndarray, follow: str) -> tuple[np.ndarray, np.ndarra
     parts = {"up": [up], "down": [up[::-1]], "both": [up, up[::-1]]}[follow]
     sign = {"up": [1], "down": [-1], "both": [1, -1]}[follow]
     return np.concatenate(parts), np.concatenate([np.full(len(v), b) for v, b in zip(parts, sign)])
+
+
+def blocks(done: np.ndarray, block: int, chained: bool) -> list[tuple[int, int]]:
+    """(lo, hi) of the blocks still to run: the values not done, in runs of at most `block` (a
+    followed scan goes on in order from its first value not done)."""
+    todo = np.flatnonzero(~done)
+    if chained:
+        todo = np.arange(todo[0], len(done)) if todo.size else todo
+    out = []
+    for run in np.split(todo, np.flatnonzero(np.diff(todo) > 1) + 1) if todo.size else []:
+        out += [(int(run[i]), int(run[min(i + block, len(run)) - 1]) + 1) for i in range(0, len(run), block)]
+    return out
 
 
 @cli.job
@@ -85,7 +99,7 @@ def main(argv: list[str] | None = None) -> int:
     # held at once: q, qdot (n, keep, 7), t (n, keep), and the npz written from them
     cli.check_budget("--num/--values/--keep", (n, keep), memory=3 * 8 * n * keep * 15, disk=8 * n * keep * 15,
                      folder=args.out, force=args.force)
-    out = output.claim(args.out, OUTPUTS)
+    out = output.claim(args.out, OUTPUTS, resume=args.resume)
     s = scan.ScanSettings(periods=periods, keep=keep, lyapunov_periods=args.lyapunov_periods if args.lyapunov else None,
                           kinematics=args.kinematics, steps_per_period=steps_per_period, early_exit=args.early_exit,
                           threads=threads, model_path=args.model)
@@ -115,6 +129,13 @@ def main(argv: list[str] | None = None) -> int:
         extra.update(lambda1=np.full(n, np.nan), lambda1_err=np.full(n, np.nan), label=np.full(n, "", "U16"),
                      period=np.zeros(n, int))
     reasons: list[str] = []
+    old = output.load_partial(out / "bifurcation.npz", base_meta) if args.resume else None
+    if old is not None:  # what an interrupted run finished, as it finished it
+        done[:] = old["done"]
+        for name, a in (("q", q), ("qdot", qdot), ("t", t), ("diverged", diverged), ("stopped", stopped),
+                        ("orbit_period", orbit_period), *extra.items()):
+            a[done] = old[name][done]
+        reasons.extend(r for r in old["meta"]["divergence_reasons"])
 
     def save(complete: bool, wall: float):
         meta = output.metadata(command=output.command_line("fullcar_mj.bifurcate", argv), **base_meta,
@@ -133,12 +154,15 @@ def main(argv: list[str] | None = None) -> int:
         chained = branch is not None
         block = (max(16, math.ceil(n / 4)) if run.in_process else
                  n if chained else max(1, math.ceil(n / (4 * run.parallelism))))
-        bounds = {f"bifurcate-{output.fingerprint(dict(base_meta, s=dataclasses.asdict(s)))[:16]}-{lo}": (lo, min(n, lo + block))
-                  for lo in range(0, n, block)}
+        fp = output.fingerprint(dict(base_meta, s=dataclasses.asdict(s)))[:16]
+        bounds = {f"bifurcate-{fp}-{lo}": (lo, hi) for lo, hi in blocks(done, block, chained)}
         unit = s.cost(block if chained else 1)
         bar = cli.progress(len(bounds) * unit if run.in_process else n, f"bifurcate {args.param}", "period" if
                            run.in_process else "value")
         end = {}  # a followed scan: the end state of the last finished block
+        first = int(np.argmin(done)) if not done.all() else n
+        if chained and 0 < first < n and not diverged[first - 1]:  # resumed: the chain goes on from there
+            end.update(q=q[first - 1:first, -1], qdot=qdot[first - 1:first, -1])
 
         def tasks():
             for key, (lo, hi) in bounds.items():

@@ -28,6 +28,8 @@ from .model import COORDINATES, UNITS, ParameterError
 DEFAULT_OUT = Path("results/sweep")
 #: default checkpoint block: dwells of about this many simulation steps
 CHECKPOINT_STEPS = 10_000_000
+#: a checkpoint at the first dwell that ends this many seconds after the last one (--checkpoint-seconds)
+CHECKPOINT_SECONDS = 30.0
 PRESETS = {
     # 351 steps of 20 s each way, 1.4e7 simulation steps
     "default": dict(fmin=2.5, fmax=6.0, df=0.01, dwell=20.0, dt=1e-3),
@@ -52,6 +54,9 @@ def build_parser() -> cli.ArgumentParser:
     cli.option(s, "--checkpoint-every", cli.Int(1), default=None, help="dwells between checkpoints (default: "
                f"blocks of about {CHECKPOINT_STEPS:.0e} simulation steps, a minute or two; Ctrl-C always keeps "
                "every finished dwell)")
+    cli.option(s, "--checkpoint-seconds", cli.Real(0.0, cli.MAX_SECONDS, lo_open=True), default=CHECKPOINT_SECONDS,
+               help=f"also a checkpoint when a dwell finishes this long after the last one (default "
+                    f"{CHECKPOINT_SECONDS:g} s: a terminated sweep loses at most about that much)")
     s.add_argument("--resume", action="store_true", help="continue the interrupted sweep in --out")
     # --stop-after N: a debugging aid (stop after N dwells with a checkpoint; the tests of --resume)
     cli.option(s, "--stop-after", cli.Int(0), default=None, help=argparse.SUPPRESS)
@@ -167,7 +172,8 @@ def main(argv: list[str] | None = None) -> int:
         bar.update(int(resume.progress.sum()) * settings.nstep)
     try:
         result = run_sweep(settings, threads=threads, resume=resume, checkpoint=checkpoint,
-                           checkpoint_every=every, stop_after=stop_after, progress=bar.update).result
+                           checkpoint_every=every, checkpoint_seconds=args.checkpoint_seconds, stop_after=stop_after,
+                           progress=bar.update).result
     except StopSweep:
         bar.close()
         ck, _ = load_checkpoint(ckpt_path, settings)

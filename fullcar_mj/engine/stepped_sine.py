@@ -14,6 +14,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import threading
+import time
 from pathlib import Path
 from typing import Callable
 
@@ -372,19 +373,21 @@ class _Sweep:
     """What the two directions of a sweep share: the settings, the checkpoint and its result, every
     direction's last finished dwell boundary, and the lock and halt between their threads."""
 
-    def __init__(self, s: SweepSettings, ck: Checkpoint, stop_after, checkpoint, checkpoint_every, progress):
+    def __init__(self, s: SweepSettings, ck: Checkpoint, stop_after, checkpoint, checkpoint_every, checkpoint_seconds,
+                 progress):
         self.s, self.ck, self.res = s, ck, ck.result
         self.n, self.N, self.first = self.res.n, s.nstep, s.nstep - s.half
         self.total = s.settle + self.n  # dwells per direction, the settling ones first
         self.limit = self.total if stop_after is None else min(self.total, s.settle + stop_after)
         self.checkpoint, self.checkpoint_every, self.progress = checkpoint, checkpoint_every, progress
+        self.checkpoint_seconds = checkpoint_seconds
         # every direction's last finished dwell boundary as one tuple (state row, road phase, dwells
         # finished), replaced in a single assignment, so that a checkpoint at any instant holds
         # consistent boundaries; result rows past them are simply recomputed on resuming
         self.bound = [(ck.state[d].copy(), float(ck.psi[d]), int(ck.progress[d])) for d in range(2)]
         self.lock = threading.Lock()   # the checkpoint and the progress callback, shared by the directions
         self.halt = threading.Event()  # set on an interrupt or on a failure of either direction
-        self.last_saved = self.finished()
+        self.last_saved, self.last_saved_at = self.finished(), time.monotonic()
 
     def done_both(self, bounds=None) -> int:
         return max(0, min(bd[2] for bd in (bounds or self.bound)) - self.s.settle)
@@ -401,7 +404,14 @@ class _Sweep:
             self.res.done = self.done_both(bounds)
             if self.checkpoint is not None:
                 self.checkpoint(ck)
-            self.last_saved = self.finished(bounds)
+            self.last_saved, self.last_saved_at = self.finished(bounds), time.monotonic()
+
+    def due(self) -> bool:
+        """A checkpoint is due: checkpoint_every more dwells of each direction, or checkpoint_seconds
+        since the last one with a dwell finished since (a terminated sweep loses at most that)."""
+        new = self.finished() - self.last_saved
+        late = self.checkpoint_seconds is not None and time.monotonic() - self.last_saved_at >= self.checkpoint_seconds
+        return (new >= 2 * self.checkpoint_every or (new > 0 and late)) and self.done_both() < self.n
 
     def report(self, k: int) -> None:
         if self.progress is not None:
@@ -531,13 +541,13 @@ class _Direction:
                 continue
             self.finish(w)
             w = self.start() if sw.bound[self.d][2] < sw.limit else None
-            if sw.finished() - sw.last_saved >= 2 * sw.checkpoint_every and sw.done_both() < sw.n:
+            if sw.due():
                 sw.save()
 
 
 def run_sweep(settings: SweepSettings, *, threads: int = 2, resume: Checkpoint | None = None,
               checkpoint: Callable[[Checkpoint], None] | None = None,
-              checkpoint_every: int = 10, stop_after: int | None = None,
+              checkpoint_every: int = 10, checkpoint_seconds: float | None = None, stop_after: int | None = None,
               progress: Callable[[int], None] | None = None) -> Checkpoint:
     """Run (or continue) the up and down sweeps, each a simulation of its own stepped on its own
     thread (threads = 1: one after the other, in this thread).
@@ -548,8 +558,9 @@ def run_sweep(settings: SweepSettings, *, threads: int = 2, resume: Checkpoint |
     bit-identical.
 
     resume: a Checkpoint to continue from. checkpoint(ck) is called each time `checkpoint_every`
-    more dwells are finished (both directions counted), and before returning or raising (also on
-    KeyboardInterrupt), with every direction's last finished dwell boundary. stop_after: each
+    more dwells are finished (both directions counted) or, with checkpoint_seconds, when a dwell
+    finishes that many seconds after the last checkpoint, and before returning or raising (also on
+    KeyboardInterrupt and so on SIGTERM), with every direction's last finished dwell boundary. stop_after: each
     direction stops after that many recorded dwells, then StopSweep is raised. progress(k) gets
     the number of simulation steps just done (a skipped remainder counts as done). Returns the
     final Checkpoint (its .result is the sweep).
@@ -582,7 +593,7 @@ def run_sweep(settings: SweepSettings, *, threads: int = 2, resume: Checkpoint |
                                  f"the checkpoint holds {ck.state.shape}")
         for d, lane in enumerate(lanes):
             lane.b.state[0] = ck.state[d]
-    sweep = _Sweep(s, ck, stop_after, checkpoint, checkpoint_every, progress)
+    sweep = _Sweep(s, ck, stop_after, checkpoint, checkpoint_every, checkpoint_seconds, progress)
     directions = [_Direction(sweep, d, lanes[d], slot_f, slot_psi0) for d in range(2)]
     failures = []
 

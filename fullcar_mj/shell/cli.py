@@ -17,7 +17,9 @@ import math
 import os
 import re
 import shutil
+import signal
 import sys
+import threading
 import time
 from typing import Callable
 
@@ -402,9 +404,20 @@ def job(main: Callable[[list[str] | None], int]) -> Callable[[list[str] | None],
     return wrapped
 
 
+class Terminated(KeyboardInterrupt):
+    """SIGTERM (what timeout, SLURM, Kubernetes and docker stop send), raised in the main thread as
+    an interrupt, so that a job ends on it exactly as on Ctrl-C: finished work saved, temporary
+    files removed."""
+
+
+def _terminate(signum, frame):
+    raise Terminated()
+
+
 def run(main: Callable[[list[str] | None], int], argv: list[str] | None = None) -> int:
     """Run a job's main: bad input, divergence and write failures become one line on stderr
-    (prefixed like argparse's own errors) and a non-zero exit."""
+    (prefixed like argparse's own errors) and a non-zero exit; Ctrl-C (130) and SIGTERM (143) end
+    it with its finished work saved."""
     module = sys.modules[main.__module__]
     spec = getattr(module, "__spec__", None)  # python -m runs a job as __main__; its spec keeps the name
     name = prog(spec.name if spec is not None else main.__module__)
@@ -414,8 +427,13 @@ def run(main: Callable[[list[str] | None], int], argv: list[str] | None = None) 
             stream.reconfigure(errors="surrogateescape")
         except (AttributeError, ValueError, OSError):  # not a text stream of ours (a test's capture)
             pass
+    main_thread = threading.current_thread() is threading.main_thread()
+    previous = signal.signal(signal.SIGTERM, _terminate) if main_thread else None
     try:
         return main(argv)
+    except Terminated:
+        sys.stderr.write(f"{name}: terminated (SIGTERM) after {time.perf_counter() - t0:.0f} s\n")
+        return 128 + signal.SIGTERM
     except (ParameterError, DivergenceError, JobFailed) as e:
         sys.stderr.write(f"{name}: error: {e}\n")
         return 2
@@ -427,3 +445,6 @@ def run(main: Callable[[list[str] | None], int], argv: list[str] | None = None) 
         return 130
     except SystemExit as e:  # argparse's own one-line errors (exit 2) and --help (exit 0)
         return e.code if isinstance(e.code, int) else 2
+    finally:
+        if main_thread:
+            signal.signal(signal.SIGTERM, previous)

@@ -268,3 +268,26 @@ def save_figure(fig, path, meta: dict) -> Path:
 
 def load_meta(npz) -> dict:
     return json.loads(str(npz["meta"]))
+
+
+def load_partial(path, expected: dict, *, option: str = "--resume", ignore: tuple = ("threads",)) -> dict | None:
+    """The arrays (and `meta`) of the npz an interrupted run left at `path`, if it was made with the
+    same settings: every field of `expected` but `ignore` (what does not change the numbers) equal
+    in its metadata, compared as JSON. None when there is no such file; a ParameterError naming
+    `option` when it cannot be read or was made with other settings."""
+    path = Path(path)
+    if not path.exists():
+        return None
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            arrays = {k: z[k] for k in z.files}
+        meta = json.loads(str(arrays.pop("meta")))
+    except (OSError, ValueError, KeyError, EOFError) as e:
+        raise ParameterError(option, str(path), "an output of an interrupted run of this job",
+                             f"it cannot be read ({type(e).__name__})") from None
+    norm = json.loads(to_json({k: v for k, v in expected.items() if k not in ignore}))
+    diff = [k for k, v in norm.items() if meta.get(k) != v]
+    if diff:
+        raise ParameterError(option, str(path), "an output made with the same settings",
+                             "it was made with other " + ", ".join(diff) + f"; run without {option} to replace it")
+    return dict(arrays, meta=meta)
