@@ -7,7 +7,10 @@ returns the Jacobian. One module per concept:
 * :mod:`analysis.sections` -- Poincare sections: ``stroboscopic`` and hyperplane ``poincaresos``;
 * :mod:`analysis.periodicity` -- ``recurrence_period``, the one periodicity detector;
 * :mod:`analysis.classify` -- ``classify``: periodic / quasi-periodic / chaotic / divergent;
-* :mod:`analysis.exponents` -- ``lyapunov``, ``lyapunov_many``, ``lyapunovspectrum``, ``wolf``;
+* :mod:`analysis.exponents` -- ``lyapunov``, ``lyapunov_many``, ``lyapunovspectrum``;
+* :mod:`analysis.wolf` -- ``wolf``: Wolf et al. (1985) from one scalar series, checked by
+  :mod:`analysis.surrogates` (``determinism``: iAAFT surrogates, a rank test); the delay embedding
+  both use is :mod:`analysis.embedding`;
 * :mod:`analysis.frequency_response` -- jumps and non-period-1 regions of stepped-sine sweeps;
 * :mod:`analysis.recording` -- the rerun recording format, read back without MuJoCo;
 * :mod:`analysis.validate` -- ``ParameterError`` and the argument checks every layer uses.

@@ -9,8 +9,6 @@ style):
   (a simulator that steps all of them in one call); :func:`lyapunov` is its one-system case;
 * :func:`lyapunovspectrum` -- the ``k`` largest exponents by QR re-orthonormalisation of products
   of tangent maps (Benettin et al. 1980, Shimada & Nagashima 1979);
-* :func:`wolf` -- Wolf et al. (1985) fixed-evolution-time estimate of the largest exponent from one
-  scalar time series (delay embedding).
 
 Units
 -----
@@ -31,7 +29,6 @@ from dataclasses import dataclass
 from typing import Callable, Optional
 
 import numpy as np
-from scipy.spatial import cKDTree
 
 from .validate import ParameterError, integer, positive_finite
 
@@ -42,11 +39,9 @@ __all__ = [
     "LyapunovResult",
     "ManyLyapunovResult",
     "SpectrumResult",
-    "WolfResult",
     "lyapunov",
     "lyapunov_many",
     "lyapunovspectrum",
-    "wolf",
 ]
 
 #: Number of bits in one nat (1/ln 2 ~= 1.4427).
@@ -207,51 +202,6 @@ class SpectrumResult(_Estimate):
     @property
     def ok(self) -> bool:
         return self.reason == "" and bool(np.all(np.isfinite(self.exponents)))
-
-
-@dataclass(frozen=True)
-class WolfResult(_Estimate):
-    """Result of :func:`wolf` (Wolf et al. 1985 fixed-evolution-time method).
-
-    Attributes
-    ----------
-    lambda1 : float
-        Largest exponent estimate in nats per unit of dt (1/s); ``lambda1_bits`` in Wolf's bits/s.
-    stderr : float
-        Standard error from 10 consecutive segments of the evolution steps (NaN when fewer than 20
-        evolution steps).
-    running : ndarray
-        Running estimate (bits per unit of dt, Wolf's unit) after each evolution interval.
-    times : ndarray
-        Accumulated evolution time at each entry of ``running``.
-    n_evolutions, n_replacements, n_kept : int
-        Evolution intervals accumulated; replacements of the neighbour by a new point; times no
-        admissible replacement was found and the evolved neighbour was kept.
-    dim, tau, evolve, theiler : int
-        Embedding dimension, delay, evolution time and Theiler window (samples).
-    min_scale, max_scale, max_angle : float
-        Scale limits (signal units) and orientation limit (rad) actually used.
-    attractor_scale : float
-        Peak-to-peak extent of the signal (the reference for the defaults).
-    units, reason : as in :class:`LyapunovResult`.
-    """
-
-    lambda1: float
-    stderr: float
-    running: np.ndarray
-    times: np.ndarray
-    n_evolutions: int
-    n_replacements: int
-    n_kept: int
-    dim: int
-    tau: int
-    evolve: int
-    theiler: int
-    min_scale: float
-    max_scale: float
-    max_angle: float
-    attractor_scale: float
-    dt: float
 
 
 # --------------------------------------------------------------------------
@@ -688,240 +638,4 @@ def lyapunovspectrum(
         dt=dt,
         n_segments=n_segments,
         transient=transient,
-    )
-
-
-# --------------------------------------------------------------------------
-# 3. Wolf et al. (1985) from a scalar time series
-# --------------------------------------------------------------------------
-def _embed(s, dim, tau):
-    m = s.size - (dim - 1) * tau
-    idx = np.arange(m)[:, None] + tau * np.arange(dim)[None, :]
-    return s[idx]
-
-
-def wolf(
-    signal,
-    dt: float,
-    *,
-    dim: int,
-    tau: int,
-    evolve: int,
-    min_scale: Optional[float] = None,
-    max_scale: Optional[float] = None,
-    theiler: Optional[int] = None,
-    max_angle: float = 0.3,
-) -> WolfResult:
-    """Largest exponent from one scalar series, Wolf et al. (1985) fixed evolution time.
-
-    The series is delay-embedded, ``Y[i] = (s[i], s[i+tau], ..., s[i+(dim-1)*tau])``.
-    Starting from the first point, the nearest neighbour (outside the Theiler
-    window, at distance >= ``min_scale``) is found; both are evolved for
-    ``evolve`` samples and ``log2(L_final / L_initial)`` is accumulated.  The
-    neighbour is then replaced following Wolf's published FET1 program: among
-    the admissible points whose distance to the evolved fiducial point lies in
-    ``[min_scale, max_scale]`` (small length), take the one whose separation
-    line makes the smallest angle with the evolved separation line, and
-    accept it if that angle is <= ``max_angle`` (orientation constraint).
-    The evolved neighbour itself (angle 0) therefore stays as long as it is
-    within the scale limits.  If nothing is acceptable the length limit is
-    relaxed to 2, 3, 4, 5 x ``max_scale``, then the angle limit is doubled
-    and the search repeated (up to pi/2); if still nothing, the evolved
-    neighbour is kept.  (Taking instead the *shortest* point inside the
-    angle cone biases Lorenz estimates high by ~60 % at 0.3 rad; see
-    docs/lyapunov.md.)  Neighbour queries use ``scipy.spatial.cKDTree``
-    ball queries with vectorised filtering (no O(N^2) loop).
-
-    Parameters
-    ----------
-    signal : array_like, shape (N,)
-        Scalar, uniformly sampled, finite, non-constant time series.
-    dt : float
-        Sampling interval (seconds).
-    dim, tau : int
-        Embedding dimension (>= 1) and delay (>= 1, samples).
-    evolve : int
-        Fixed evolution time in samples (>= 1).
-    min_scale, max_scale : float, optional
-        Length limits for admissible neighbours, in signal units.  Defaults:
-        ``min_scale = 1e-3 * A`` and ``max_scale = 0.1 * A`` where
-        ``A = ptp(signal)`` is the attractor extent (Wolf et al. suggest
-        replacing before separations exceed ~10% of the attractor and keeping
-        them above the noise level).
-    theiler : int, optional
-        Exclude neighbours with ``|i - j| <= theiler`` samples (temporal
-        correlation).  Default ``max(dim*tau, evolve)``.
-    max_angle : float
-        Orientation limit in radians, in (0, pi/2] (default 0.3 rad ~ 17 deg,
-        Wolf's suggested value).
-
-    Returns
-    -------
-    WolfResult
-        ``lambda1_bits`` (bits/s) and ``lambda1`` (nats/s).
-    """
-    dt = positive_finite("dt", dt)
-    dim = integer("dim", dim, 1)
-    tau = integer("tau", tau, 1)
-    evolve = integer("evolve", evolve, 1)
-    s = np.asarray(signal, dtype=float)
-    if s.ndim != 1:
-        raise ValueError(f"signal must be a 1-D scalar time series, got shape {s.shape}")
-    if not np.all(np.isfinite(s)):
-        raise ValueError("signal contains non-finite samples (NaN or inf)")
-    N = s.size
-    window = (dim - 1) * tau
-    if window >= N:
-        raise ValueError(
-            f"embedding window (dim-1)*tau = {window} samples is not shorter than the signal "
-            f"(len(signal) = {N}); reduce dim or tau or supply more data"
-        )
-    A = float(np.ptp(s)) if N else 0.0
-    if not A > 0 or A <= 1e-12 * max(1.0, float(np.max(np.abs(s)))):
-        raise ValueError("signal is constant (peak-to-peak extent 0): no attractor to measure")
-    if theiler is None:
-        theiler = max(dim * tau, evolve)
-    theiler = integer("theiler", theiler, 0)
-    M = N - window
-    min_needed = window + 10 * evolve + 2 * theiler + 2
-    if M < 10 * evolve + 2 * theiler + 2:
-        raise ValueError(
-            f"signal too short: len(signal) = {N}, need at least (dim-1)*tau + 10*evolve + "
-            f"2*theiler + 2 = {min_needed} samples for 10 evolution intervals"
-        )
-    if min_scale is None:
-        min_scale = 1e-3 * A
-    if max_scale is None:
-        max_scale = 0.1 * A
-    min_scale = float(min_scale)
-    max_scale = float(max_scale)
-    if not (np.isfinite(min_scale) and min_scale >= 0):
-        raise ValueError(f"min_scale must be finite and >= 0, got {min_scale}")
-    if not (np.isfinite(max_scale) and max_scale > min_scale):
-        raise ValueError(f"max_scale must be finite and > min_scale = {min_scale}, got {max_scale}")
-    max_angle = float(max_angle)
-    if not (0 < max_angle <= np.pi / 2):
-        raise ValueError(f"max_angle must lie in (0, pi/2] rad, got {max_angle}")
-
-    Y = _embed(s, dim, tau)
-    tree = cKDTree(Y)
-    last_ok = M - evolve  # admissible indices j satisfy j < last_ok (j+evolve exists)
-
-    def candidates(i, r):
-        idx = np.asarray(tree.query_ball_point(Y[i], r), dtype=np.intp)
-        if idx.size == 0:
-            return idx, np.empty((0, dim)), np.empty(0)
-        keep = (np.abs(idx - i) > theiler) & (idx < last_ok)
-        idx = idx[keep]
-        vec = Y[idx] - Y[i]
-        dist = np.sqrt(np.einsum("ij,ij->i", vec, vec))
-        keep = dist >= max(min_scale, 1e-300)
-        return idx[keep], vec[keep], dist[keep]
-
-    def nearest(i):
-        # initial neighbour: nearest admissible point, growing the search radius
-        r = max_scale
-        for _ in range(12):
-            idx, _vec, dist = candidates(i, r)
-            if idx.size:
-                return int(idx[np.argmin(dist)])
-            r *= 2
-        return -1
-
-    def replacement(i, sep):
-        # Wolf et al. (1985) FET1 rule: among admissible points within the
-        # length limits, take the one with the smallest angle between its
-        # separation line and the evolved separation line (|cos|: the sign of
-        # a separation is irrelevant); accept it if that angle <= max_angle.
-        # Otherwise relax: length limit x2, x3, x4, x5, then double the angle
-        # limit and repeat (up to pi/2); -1 if nothing is ever acceptable.
-        lsep = float(np.linalg.norm(sep))
-        ang = max_angle
-        cache = {}
-        while True:
-            for fac in (1.0, 2.0, 3.0, 4.0, 5.0):
-                if fac not in cache:
-                    idx, vec, dist = candidates(i, fac * max_scale)
-                    if idx.size:
-                        cosang = np.abs(vec @ sep) / (dist * lsep)
-                        best = int(np.argmax(cosang))
-                        cache[fac] = (int(idx[best]), float(cosang[best]))
-                    else:
-                        cache[fac] = (-1, -1.0)
-                jbest, cbest = cache[fac]
-                if jbest >= 0 and cbest >= math.cos(ang):
-                    return jbest
-            if ang >= np.pi / 2:
-                return -1
-            ang = min(2 * ang, np.pi / 2)
-
-    nan = float("nan")
-
-    def _fail(reason):
-        return WolfResult(nan, nan, np.empty(0), np.empty(0), 0, 0, 0, dim, tau, evolve,
-                          theiler, min_scale, max_scale, max_angle, A, dt, reason=reason)
-
-    i = 0
-    j = nearest(i)
-    if j < 0:
-        return _fail("no admissible initial neighbour (all points inside the Theiler window or "
-                     "closer than min_scale)")
-    logs = []
-    n_rep = n_kept = 0
-    while i + evolve < M and j + evolve < M:
-        di = float(np.linalg.norm(Y[j] - Y[i]))
-        i2, j2 = i + evolve, j + evolve
-        sep = Y[j2] - Y[i2]
-        df = float(np.linalg.norm(sep))
-        if df == 0.0 or di == 0.0:
-            return _fail(f"zero separation at fiducial sample {i}: identical embedded points "
-                         "(increase min_scale)")
-        logs.append(math.log2(df / di))
-        i = i2
-        if i + evolve >= M:
-            break
-        jn = replacement(i, sep)
-        if jn >= 0:
-            if jn != j2:
-                n_rep += 1
-            j = jn
-        elif j2 < last_ok:
-            j = j2
-            n_kept += 1
-        else:
-            jn = nearest(i)
-            if jn < 0:
-                break
-            j = jn
-            n_rep += 1
-
-    logs = np.asarray(logs)
-    ne = logs.size
-    if ne == 0:
-        return _fail("no evolution interval could be completed")
-    step_t = evolve * dt
-    times = step_t * np.arange(1, ne + 1)
-    running = np.cumsum(logs) / times
-    lam_bits = float(running[-1])
-    if ne >= 20:
-        err_bits = float(_stderr(_segment_rates(logs, step_t, 10)))
-    else:
-        err_bits = nan
-    return WolfResult(
-        lambda1=lam_bits / BITS_PER_NAT,
-        stderr=err_bits / BITS_PER_NAT,
-        running=running,
-        times=times,
-        n_evolutions=ne,
-        n_replacements=n_rep,
-        n_kept=n_kept,
-        dim=dim,
-        tau=tau,
-        evolve=evolve,
-        theiler=theiler,
-        min_scale=min_scale,
-        max_scale=max_scale,
-        max_angle=max_angle,
-        attractor_scale=A,
-        dt=dt,
     )

@@ -1,6 +1,6 @@
 """Sensitivity of Wolf et al.'s (1985) estimate to its settings (engine-agnostic: numpy + scipy).
 
-Wolf's fixed-evolution-time method (:func:`analysis.exponents.wolf`) needs settings that a paper
+Wolf's fixed-evolution-time method (:func:`analysis.wolf.wolf`) needs settings that a paper
 often does not state: embedding dimension, delay, evolution time, minimum and maximum scale, the
 length of the series, its sampling interval, and the unit the scale limits are given in. This
 module runs the estimator over a grid of those settings on a set of named signals and says, per
@@ -14,7 +14,11 @@ largest exponent). See docs/wolf-study.md.
 * :func:`run_study` -> :class:`WolfStudy` -- every estimate (nats per unit of dt, ``*_bits``
   views), with rejected settings (degenerate for a series: delay or evolution time below one
   sample, embedding window not shorter than the series, too short for 10 evolutions, minimum
-  scale not below the maximum) and failed runs listed with their reason, never counted;
+  scale not below the maximum) and failed runs listed with their reason, never counted; and one
+  surrogate test of determinism per signal (:func:`analysis.surrogates.determinism`, on the grid's
+  default setting), not one per setting: the test asks whether the *series* is distinguishable
+  from linear noise, which does not depend on Wolf's scale or angle limits, and every setting x 19
+  surrogates would multiply the study's cost;
 * :func:`summarize` -- per signal: the range over the reasonable settings and over all settings,
   whether a target lies inside, the closest setting; :func:`consistent` -- the settings with the
   smallest spread across the signals; :func:`closest_joint` -- the single settings whose values of
@@ -37,8 +41,10 @@ from typing import Callable, Mapping, Optional, Sequence
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from .exponents import BITS_PER_NAT, wolf
+from .exponents import BITS_PER_NAT
+from .surrogates import MIN_SURROGATES, determinism
 from .validate import ParameterError, integer, number
+from .wolf import wolf
 
 __all__ = ["AXES", "NUMERIC_AXES", "WolfSetting", "SettingsGrid", "WolfStudy", "run_study", "summarize",
            "consistent", "closest_joint", "describe", "lorenz_signals", "LORENZ_LAMBDA1", "STATUS"]
@@ -256,7 +262,9 @@ class WolfStudy:
     this series, never run) or "failed" (the estimator ran and gave no number); reason (n, m): why,
     empty when ok; samples, tau_samples, evolve_samples (n, m): what the setting meant for that
     series (0 where it was not run); reasonable (n,): the grid's reasonable subset;
-    n_evolutions (n, m); seconds (n, m): what each estimate cost; wall_s: seconds the study took.
+    n_evolutions (n, m); seconds (n, m): what each estimate cost; wall_s: seconds the study took;
+    determinism: signal -> the surrogate test of its series at the grid's default setting (a dict:
+    deterministic True/False/None, p, statistic, description), one per signal, not per setting.
     """
 
     grid: SettingsGrid
@@ -275,6 +283,7 @@ class WolfStudy:
     wall_s: float
     units: str = "lambda1, stderr: nats per unit of dt (1/s for signals in seconds); *_bits: bits"
     seconds: np.ndarray = None
+    determinism: Mapping = dataclasses.field(default_factory=dict)
 
     @property
     def ok(self) -> np.ndarray:
@@ -322,26 +331,48 @@ class _Estimator:
             self.cache[key] = (x, self.dts[name] * k, short, float(np.ptp(x)), float(np.std(x)))
         return self.cache[key]
 
+    def samples(self, s: WolfSetting, d: float) -> tuple[int, int]:
+        """(tau_samples, evolve_samples) of setting s on a series sampled every d: the nearest whole
+        numbers of samples (below one sample the setting is rejected, see _degenerate)."""
+        return int(round(s.tau * self.grid.time_unit / d)), int(round(s.evolve * self.grid.time_unit / d))
+
     def __call__(self, i: int, name: str) -> tuple:
         """(lambda1, stderr, status, reason, samples, tau, evolve, n_evolutions, seconds)."""
         t0 = time.perf_counter()
         s = self.settings[i]
         x, d, short, ptp, std = self.derived(name, s.sampling, s.length)
         ref = ptp if s.units == "ptp" else std if s.units == "std" else self.derived(s.units[9:], s.sampling, s.length)[3]
-        tau = int(round(s.tau * self.grid.time_unit / d))
-        ev = int(round(s.evolve * self.grid.time_unit / d))
+        tau, ev = self.samples(s, d)
         nan = float("nan")
         why = _degenerate(s, self.grid, x.size, d, tau, ev, short, ref, self.base[name].size * self.dts[name])
         if why:
             return nan, nan, "rejected", why, x.size, tau, ev, 0, 0.0
         try:
-            w = wolf(x, d, dim=s.dim, tau=tau, evolve=ev, min_scale=s.min_scale * ref, max_scale=s.max_scale * ref,
-                     max_angle=s.max_angle)
-        except ValueError as e:  # a degenerate case _degenerate does not foresee: not a number
+            # surrogates=0: the determinism test runs once per signal (determinism()), not per setting
+            w = wolf(x, d, dim=s.dim, tau_samples=tau, evolve_samples=ev, min_scale=s.min_scale * ref,
+                     max_scale=s.max_scale * ref, max_angle=s.max_angle, surrogates=0)
+        except ParameterError as e:  # a degenerate case _degenerate does not foresee: not a number
             return nan, nan, "rejected", f"wolf refused it: {e}", x.size, tau, ev, 0, time.perf_counter() - t0
         if not w.ok:
             return nan, nan, "failed", w.reason, x.size, tau, ev, 0, time.perf_counter() - t0
         return w.lambda1, w.stderr, "ok", "", x.size, tau, ev, w.n_evolutions, time.perf_counter() - t0
+
+    def determinism(self, name: str, surrogates: int, seed: int) -> dict:
+        """The surrogate test of signal `name` on the series and embedding of the grid's default setting."""
+        s = WolfSetting(**self.grid.defaults)
+        x, d, short, ptp, _std = self.derived(name, s.sampling, s.length)
+        tau, ev = self.samples(s, d)
+        setting = describe(s, self.grid)
+        why = _degenerate(s, self.grid, x.size, d, tau, ev, short, ptp, self.base[name].size * self.dts[name])
+        if why:
+            return dict(deterministic=None, p=None, statistic=None, setting=setting,
+                        description=f"determinism not tested: the default setting is degenerate here ({why})")
+        t = determinism(x, dim=s.dim, tau_samples=tau, horizon_samples=ev, theiler_samples=max(s.dim * tau, ev),
+                        surrogates=surrogates, seed=seed)
+        return dict(deterministic=t.deterministic, p=t.p if t.tested else None,
+                    statistic=t.statistic if t.tested else None,
+                    surrogate_statistics=[float(v) for v in t.surrogate_statistics], setting=setting,
+                    description=t.describe())
 
 
 _WORKER: Optional[_Estimator] = None
@@ -357,7 +388,8 @@ def _worker_run(tasks: list) -> list:
 
 
 def run_study(signals: Mapping[str, np.ndarray], dt, grid: SettingsGrid, *,
-              progress: Optional[Callable[[int], None]] = None, workers: int = 1) -> WolfStudy:
+              progress: Optional[Callable[[int], None]] = None, workers: int = 1,
+              surrogates: int = MIN_SURROGATES, seed: int = 0) -> WolfStudy:
     """Wolf's estimate of every signal at every setting of `grid`.
 
     signals: name -> 1-D base series, all sampled every `dt` (a scalar, or name -> dt), in the time
@@ -366,7 +398,8 @@ def run_study(signals: Mapping[str, np.ndarray], dt, grid: SettingsGrid, *,
     degenerate ones are "rejected" with their reason. progress(k) after every k estimates.
     workers > 1: the estimates are shared among that many processes
     (concurrent.futures.ProcessPoolExecutor, the signals sent once to each); the numbers are the
-    same as with one process (each estimate is deterministic).
+    same as with one process (each estimate is deterministic). surrogates, seed: the surrogate
+    test of determinism run once per signal at the grid's default setting (surrogates=0: none).
     """
     t0 = time.perf_counter()
     workers = integer("workers", workers, 1, 64)
@@ -397,6 +430,7 @@ def run_study(signals: Mapping[str, np.ndarray], dt, grid: SettingsGrid, *,
             secs[i, j] = r
 
     est = _Estimator(base, dts, grid, settings)
+    tests = {name: est.determinism(name, surrogates, seed) for name in names}
     tasks = [(i, name) for name in names for i in range(n)]  # one signal after another: its series stay cached
     if workers == 1:
         for i, name in tasks:
@@ -415,7 +449,7 @@ def run_study(signals: Mapping[str, np.ndarray], dt, grid: SettingsGrid, *,
     reasonable = np.array([grid.is_reasonable(s) for s in settings], dtype=bool)
     return WolfStudy(grid, settings, names, tuple(dts[n] for n in names), lam, err, status.astype(str),
                      reason.astype(str), samples, taus, evs, nev, reasonable, time.perf_counter() - t0,
-                     seconds=secs)
+                     seconds=secs, determinism=tests)
 
 
 def _degenerate(s: WolfSetting, grid: SettingsGrid, N: int, d: float, tau: int, ev: int, short: bool, ref: float,
@@ -467,7 +501,8 @@ def _entry(study: WolfStudy, i: int, j: int, scale: float, target) -> dict:
 
 def summarize(study: WolfStudy, targets: Optional[Mapping[str, float]] = None, *, unit: str = "bits") -> dict:
     """Per signal: counts (ok, rejected, failed), the statistics of the estimates over the
-    reasonable settings and over all settings (n, min, max, median, 5 and 95 % percentiles), and,
+    reasonable settings and over all settings (n, min, max, median, 5 and 95 % percentiles), the
+    surrogate test of its series (determinism), and,
     with a target value (in `unit`, "bits" or "nats" per time unit): whether it lies inside the
     reasonable range [min, max] and inside the range of all settings, and the settings closest to
     it (among the reasonable ones and among all)."""
@@ -484,6 +519,8 @@ def summarize(study: WolfStudy, targets: Optional[Mapping[str, float]] = None, *
                  n_rejected=int((study.status[:, j] == "rejected").sum()),
                  n_failed=int((study.status[:, j] == "failed").sum()),
                  reasonable=_stats(vals[r]), all=_stats(vals[ok]))
+        if name in study.determinism:
+            d["determinism"] = study.determinism[name]
         t = targets.get(name)
         if t is not None:
             t = float(t)

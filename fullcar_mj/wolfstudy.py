@@ -5,7 +5,7 @@
 
 One rollout from rest (the road and vehicle of the paper, alpha = 58 deg), recorded every RK4 step
 over --transient + --duration seconds; the seven coordinates after the transient are the signals.
-Wolf's method (analysis.exponents.wolf) runs on each of them over a grid of the settings the paper
+Wolf's method (analysis.wolf.wolf) runs on each of them over a grid of the settings the paper
 does not state (analysis.wolf_study; the grids in fullcar_mj.jobs.wolf_claims): embedding
 dimension, delay, evolution time, scale limits and their unit, series length and sampling
 (every RK4 step, every 8th, once per period). The same study on x, y, z of the Lorenz system

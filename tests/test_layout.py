@@ -33,7 +33,8 @@ def test_analysis_imports_neither_mujoco_nor_a_cluster_library(path):
 
 def test_importing_analysis_loads_no_engine():
     code = ("import sys, analysis.classify, analysis.exponents, analysis.frequency_response, analysis.periodicity, "
-            "analysis.recording, analysis.sections, analysis.validate; "
+            "analysis.recording, analysis.sections, analysis.validate, analysis.wolf, analysis.surrogates, "
+            "analysis.embedding, analysis.wolf_study; "
             "bad = [m for m in ('mujoco', 'fullcar_mj', 'dask', 'distributed') if m in sys.modules]; "
             "assert not bad, bad")
     subprocess.run([sys.executable, "-c", code], check=True, cwd=ROOT, timeout=60)

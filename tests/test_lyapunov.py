@@ -17,19 +17,16 @@ import math
 
 import numpy as np
 import pytest
-from scipy.integrate import solve_ivp
 from scipy.linalg import expm
 
 from analysis.exponents import (
     BITS_PER_NAT,
     LyapunovResult,
     SpectrumResult,
-    WolfResult,
     lyapunov,
     lyapunovspectrum,
     to_bits,
     to_nats,
-    wolf,
 )
 
 # --------------------------------------------------------------------------
@@ -300,83 +297,8 @@ def test_damped_linear_oscillator_negative_exponent():
 
 
 # --------------------------------------------------------------------------
-# Wolf et al. (1985) from a scalar series
-# --------------------------------------------------------------------------
-@pytest.fixture(scope="module")
-def lorenz_x():
-    dt = 0.01
-    t = 20.0 + dt * np.arange(30_000)
-
-    def f(_t, u):
-        return _lorenz_f(u)
-
-    sol = solve_ivp(f, (0.0, t[-1]), [1.0, 1.0, 20.0], method="DOP853", rtol=1e-10,
-                    atol=1e-10, t_eval=t)
-    return sol.y[0], dt
-
-
-def test_wolf_lorenz(lorenz_x):
-    x, dt = lorenz_x
-    r = wolf(x, dt, dim=3, tau=10, evolve=15)
-    assert isinstance(r, WolfResult) and r.ok
-    # Wolf reports bits/s; 0.906 nats/s = 1.307 bits/s.  Wolf's method has a
-    # ~10 % scatter over embedding/evolution choices (measured 0.79-1.04 over
-    # tau in 8..12, evolve 10..20, two initial conditions; 0.949 here), so the
-    # tolerance is 15 %.
-    assert r.lambda1 == pytest.approx(0.906, rel=0.15)
-    assert r.lambda1_bits == pytest.approx(0.906 * BITS_PER_NAT, rel=0.15)
-    assert r.lambda1 == pytest.approx(r.lambda1_bits / BITS_PER_NAT, rel=1e-14)
-    assert r.n_evolutions > 1000 and r.n_replacements > 100
-    assert r.max_scale == pytest.approx(0.1 * np.ptp(x)) and r.theiler == 30
-
-
-def test_wolf_henon_map():
-    # For a map the delay embedding (x_n, x_{n+1}) is the state; evolve = 1.
-    x = np.empty(6000)
-    a, b = 0.1, 0.1
-    for i in range(6200):
-        a, b = 1.0 - HA * a * a + b, HB * a
-        if i >= 200:
-            x[i - 200] = a
-    r = wolf(x, 1.0, dim=2, tau=1, evolve=1, theiler=1)
-    assert r.lambda1 == pytest.approx(0.4192, rel=0.1)  # measured 0.429 +- 0.005
-
-
-def test_wolf_periodic_signal_near_zero():
-    # A quasi-periodic two-tone signal has lambda1 = 0: |estimate| < 0.1 1/s
-    # (measured 0.004 +- 0.02), i.e. an order of magnitude below Lorenz.
-    t = 0.01 * np.arange(20_000)
-    s = np.sin(t) + 0.5 * np.sin(np.sqrt(2.0) * t)
-    r = wolf(s, 0.01, dim=3, tau=40, evolve=20)
-    assert abs(r.lambda1) < 0.1
-
-
-# --------------------------------------------------------------------------
 # degenerate input
 # --------------------------------------------------------------------------
-def test_wolf_degenerate_inputs():
-    rng = np.random.default_rng(0)
-    with pytest.raises(ValueError, match="constant"):
-        wolf(np.full(5000, 3.0), 0.01, dim=3, tau=10, evolve=10)
-    with pytest.raises(ValueError, match="too short"):
-        wolf(rng.standard_normal(100), 0.01, dim=3, tau=10, evolve=10)
-    with pytest.raises(ValueError, match="embedding window"):
-        wolf(rng.standard_normal(100), 0.01, dim=12, tau=10, evolve=1)
-    s = rng.standard_normal(5000)
-    s[17] = np.nan
-    with pytest.raises(ValueError, match="non-finite"):
-        wolf(s, 0.01, dim=3, tau=10, evolve=10)
-    with pytest.raises(ValueError, match="1-D"):
-        wolf(np.ones((100, 2)), 0.01, dim=3, tau=10, evolve=10)
-    with pytest.raises(ValueError, match="dim"):
-        wolf(rng.standard_normal(5000), 0.01, dim=0, tau=10, evolve=10)
-    with pytest.raises(ValueError, match="dt"):
-        wolf(rng.standard_normal(5000), 0.0, dim=3, tau=10, evolve=10)
-    with pytest.raises(ValueError, match="max_scale"):
-        wolf(rng.standard_normal(5000), 0.01, dim=3, tau=10, evolve=10, min_scale=1.0,
-             max_scale=0.5)
-
-
 def test_lyapunov_parameter_errors():
     with pytest.raises(ValueError, match="d0"):
         lyapunov(henon_step, [0.1, 0.1], 1.0, 100, d0=0.0)

@@ -52,6 +52,12 @@ def test_lorenz_consistent_settings_recover_the_exponent_and_the_spread_is_repor
         assert r["p05"] <= r["median"] <= r["p95"]
     for name in "xy":
         assert s[name]["closest_reasonable"]["value"] == pytest.approx(LORENZ_LAMBDA1, rel=LORENZ_TOLERANCE)
+    # one surrogate test per signal (the grid's default setting), not per setting: Lorenz is deterministic
+    assert set(st.determinism) == set("xyz")
+    for name in "xyz":
+        t = s[name]["determinism"]
+        assert t["deterministic"] is True and t["p"] == pytest.approx(0.05) and len(t["surrogate_statistics"]) == 19
+        assert t["statistic"] < min(t["surrogate_statistics"]) and t["setting"].startswith("dim 3, tau 0.1 s")
     # the single settings closest to a set of targets, all signals together
     joint = closest_joint(st, {k: LORENZ_LAMBDA1 for k in "xyz"}, unit="nats", k=9)
     assert len(joint) == 9 and [j["rms"] for j in joint] == sorted(j["rms"] for j in joint)

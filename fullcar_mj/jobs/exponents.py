@@ -13,8 +13,9 @@ from typing import Callable, Sequence
 import numpy as np
 
 from analysis.classify import classify
-from analysis.exponents import lyapunov, lyapunov_many, lyapunovspectrum, wolf
+from analysis.exponents import lyapunov, lyapunov_many, lyapunovspectrum
 from analysis.validate import integer, number
+from analysis.wolf import wolf
 
 from ..engine import FD_EPS, LockstepPeriodMaps, MujocoTangent, period_map
 from ..engine.settle import SettleWatch
@@ -149,16 +150,19 @@ def wolf_per_coordinate(t, q, period: float, start: float, *, progress: Callable
     per = max(1, int(round(period / dt)))
     settings = dict(sample_dt_s=dt, dim=WOLF_DIM, tau_samples=max(1, per // 4), evolve_samples=per,
                     window_s=[float(t[sel][0]), float(t[-1])], samples=int(sel.sum()),
-                    max_scale="0.1 x peak-to-peak", min_scale="1e-3 x peak-to-peak", max_angle_rad=0.3)
+                    max_scale="0.1 x peak-to-peak", min_scale="1e-3 x peak-to-peak", max_angle_rad=0.3,
+                    determinism_test="19 iAAFT surrogates, seed 0 (analysis.surrogates)")
     out = {}
     for j, name in enumerate(COORDINATES):
         try:
-            w = wolf(q[sel, j], dt, dim=WOLF_DIM, tau=settings["tau_samples"], evolve=per)
+            w = wolf(q[sel, j], dt, dim=WOLF_DIM, tau_samples=settings["tau_samples"], evolve_samples=per)
             out[name] = dict(lambda1_bits=w.lambda1_bits, stderr_bits=w.stderr_bits, lambda1=w.lambda1,
-                             stderr=w.stderr, paper_bits=paper.WOLF_BITS[name], reason=w.reason)
+                             stderr=w.stderr, paper_bits=paper.WOLF_BITS[name], reason=w.reason,
+                             deterministic=w.deterministic, determinism=w.determinism.describe())
         except ValueError as e:  # e.g. a constant signal (a coordinate that is not excited)
             out[name] = dict(lambda1_bits=None, stderr_bits=None, lambda1=None, stderr=None,
-                             paper_bits=paper.WOLF_BITS[name], reason=str(e))
+                             paper_bits=paper.WOLF_BITS[name], reason=str(e), deterministic=None,
+                             determinism="not tested")
         if progress is not None:
             progress(1)
     return out, settings
