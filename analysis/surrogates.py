@@ -16,7 +16,7 @@ surrogates the null is rejected at 5 % when the series' error is below every sur
   -- the statistic.
 
 Cost is bounded: the test uses at most :data:`MAX_TEST_SAMPLES` samples of the series, so on long
-series it takes a fixed ~0.5 s (measured: 3 - 8 % of Wolf's estimate on 1e5 Lorenz samples, 16 - 30 %
+series it takes a fixed ~0.5 s of CPU (measured: 5.5 % of Wolf's estimate on 1e5 Lorenz samples, 20 %
 on the car's 76 801-sample series in dimension 6). docs/lyapunov.md.
 """
 
