@@ -1,6 +1,7 @@
-"""Rerun recordings: exact round trip, `rerun rrd verify`, the logged 3-D transforms against
+"""Rerun recordings: the marker through the file, exact round trip, `rerun rrd verify`, the logged 3-D transforms against
 MuJoCo's own kinematics, sections of a rollout against fullcar_mj.strobe, clear errors."""
 
+import json
 import subprocess
 import sys
 from pathlib import Path
@@ -13,7 +14,7 @@ import rerun as rr
 import fullcar_mj as fc
 from analysis.sections import arrays, stroboscopic
 from analysis.recording import MARKER as READER_MARKER
-from analysis.recording import load_points, load_trajectory, read_entities
+from analysis.recording import PROPERTY, load_points, load_trajectory, read_entities, read_meta
 from fullcar_mj.shell import rerun_log as recording
 from fullcar_mj.model import build_model, qpos_from_public
 
@@ -45,8 +46,35 @@ def _batches(path, entity):
     return read_entities(path)[entity]
 
 
-def test_markers_agree():
-    assert READER_MARKER == recording.MARKER
+def _property_only(path, marker):
+    """A recording holding nothing but the project's recording property, written with rerun's own
+    API (not with rerun_log): the format as analysis.recording defines it, independently of the writer."""
+    r = rr.RecordingStream("fullcar_mj")
+    r.save(str(path))
+    r.send_property(PROPERTY, rr.AnyValues(marker=marker, meta=json.dumps({"job": "by hand"})))
+    r.flush()
+    r.disconnect()
+    return path
+
+
+def test_the_reader_recognises_the_writers_marker_and_refuses_another(rrd, tmp_path, monkeypatch):
+    """The marker travels through the file: the writer's recording carries the reader's marker in
+    its recording property (read from the raw column, not through read_meta); a recording made by
+    hand with that marker is accepted, one with another marker is refused naming what it found, and
+    so is a writer's recording once the writer's marker differs from the reader's."""
+    props = read_entities(rrd)[f"/__properties/{PROPERTY}"]
+    stored = [row for b in props if "marker" in b.schema.names for row in b.column("marker").to_pylist() if row]
+    assert stored and {v for row in stored for v in (row if isinstance(row, list) else [row])} == {READER_MARKER}
+    assert read_meta(_property_only(tmp_path / "hand.rrd", READER_MARKER)) == {"job": "by hand"}
+    with pytest.raises(ValueError, match=r"old\.rrd.*marker 'fullcar-mj/recording/v0'") as e:
+        read_meta(_property_only(tmp_path / "old.rrd", "fullcar-mj/recording/v0"))
+    assert "\n" not in str(e.value)
+    monkeypatch.setattr(recording, "MARKER", "fullcar-mj/recording/v2")  # a writer out of step with the reader
+    other = tmp_path / "v2.rrd"
+    with recording.open_recording(other, meta={"job": "test"}) as rec:
+        recording.log_trajectory(rec, fc.simulate(fc.Params(), ROAD, periods=1))
+    with pytest.raises(ValueError, match=r"v2\.rrd.*not a fullcar_mj recording.*recording/v2"):
+        load_trajectory(other)
 
 
 def test_round_trip_is_exact(traj, rrd):
@@ -201,10 +229,14 @@ def test_an_error_while_logging_leaves_no_file(tmp_path):
     assert list(tmp_path.iterdir()) == []
 
 
-def test_reader_does_not_import_mujoco(rrd):
-    code = ("import sys; from analysis.recording import load_trajectory; r = load_trajectory(sys.argv[1]); "
-            "assert 'mujoco' not in sys.modules and 'fullcar_mj' not in sys.modules; print(r.q.shape)")
-    out = subprocess.run([sys.executable, "-c", code, str(rrd)], capture_output=True, text=True, timeout=60,
-                         cwd=Path(__file__).resolve().parents[1])
+def test_reader_does_not_import_mujoco(traj, rrd, tmp_path):
+    code = ("import sys; import numpy as np; from analysis.recording import load_trajectory; "
+            "r = load_trajectory(sys.argv[1]); "
+            "assert 'mujoco' not in sys.modules and 'fullcar_mj' not in sys.modules; np.save(sys.argv[2], r.q)")
+    out = subprocess.run([sys.executable, "-c", code, str(rrd), str(tmp_path / "q.npy")], capture_output=True,
+                         text=True, timeout=60, cwd=Path(__file__).resolve().parents[1])
     assert out.returncode == 0, out.stderr
-    assert "(1537, 7)" in out.stdout
+    # what the reader gave without MuJoCo is the simulated trajectory itself (12 periods of 128 steps)
+    q = np.load(tmp_path / "q.npy")
+    assert q.shape == (12 * 128 + 1, 7)
+    np.testing.assert_array_equal(q, traj.q)
