@@ -3,6 +3,7 @@ from the computed data, stages are cached by their inputs, and bad input names t
 
 import csv
 import json
+import math
 import re
 
 import numpy as np
@@ -34,13 +35,17 @@ def _claims(out):
 def test_every_claim_row_is_filled_from_computed_data(smoke):
     meta, rows = _claims(smoke)
     assert len(rows) == N_CLAIMS
+    # the f range the smoke fidelity continues the orbits over, from the stage's own arguments
+    args = stages.FIDELITIES["smoke"]["orbits_f"]
+    f_lo, f_hi = sorted(float(args[args.index(k) + 1]) for k in ("--start", "--stop"))
     assert meta["absent"] == [] and set(meta["stages"]) == set(stages.STAGES)
     for r in rows:
         for k, v in r.items():
             assert isinstance(v, str) and v.strip(), (k, r)
             assert not re.search(r"\b(nan|None|TODO|inf)\b", v), (k, r)
-        if r["figure"] == "Fig. 3 / orbits":  # smoke continues 2.5-2.7 Hz only
-            assert r["status"] == ("outside" if not 2.5 <= float(r["paper"].split()[0]) <= 2.7 else r["status"]), r
+        if r["figure"] == "Fig. 3 / orbits":  # a jump outside the continued range is not compared
+            inside = f_lo <= float(r["paper"].split()[0]) <= f_hi
+            assert r["status"] in (("agrees", "close", "differs") if inside else ("outside",)), r
             continue
         assert r["status"] in ("agrees", "close", "differs", "missing"), r  # the grid covers every feature
 
@@ -49,6 +54,7 @@ def test_every_claim_row_is_filled_from_computed_data(smoke):
         paper_rows = [c for c in csv.DictReader(f) if c["paper_hz"]]
     fig3 = [r for r in rows if r["figure"] == "Fig. 3"]
     assert len(fig3) == len(paper_rows) == len(paper.FEATURES)
+    assert any(c["found_hz"] for c in paper_rows)  # else the comparison below compares nothing
     for r, c in zip(fig3, paper_rows):
         assert r["paper"] == f"{c['paper_hz']} Hz"
         if c["found_hz"]:
@@ -63,10 +69,22 @@ def test_every_claim_row_is_filled_from_computed_data(smoke):
     edges = [r for r in rows if r["figure"] == "Fig. 4 / orbits"]
     assert len(edges) == N_EDGES
     with open(smoke / "cache/orbits_alpha/bifurcations.csv", newline="") as f:
-        if not list(csv.DictReader(f)):
-            assert all(r["ours"] == "no bifurcation found" for r in edges)
+        found = [(float(b["value"]), b["kind"]) for b in csv.DictReader(f)]
+    inner = [(e, lo, hi) for lo, hi in paper.ALPHA_BANDS for e in (lo, hi) if e not in (0.0, 360.0)]
+    assert [r["paper"] for r in edges] == [f"{e:g} deg" for e, _, _ in inner]
+    for r, (e, _, _) in zip(edges, inner):
+        if not found:
+            assert r["ours"] == "no bifurcation found" and r["status"] == "differs", r
+            continue
+        # the nearest located bifurcation (alpha is a phase: distances modulo 360 deg), from the CSV
+        value, kind = min(found, key=lambda b: abs(math.remainder(b[0] - e, 360.0)))
+        delta = math.remainder(value - e, 360.0)
+        assert f"{value:.4f} deg" in r["ours"] and r["difference"] == f"{delta:+.2f} deg", (r, value, kind)
+        assert r["status"] == ("agrees" if abs(delta) <= claims.ORBIT_MATCH_DEG else "differs"), (r, delta)
     fig4 = [r for r in rows if r["figure"] == "Fig. 4"]
-    for r, nature, (lo, hi) in zip(fig4[0::2], fig4[1::2], paper.ALPHA_BANDS):
+    # a claim and a nature row per band (zip stops at the shortest), then the simultaneity claim
+    assert len(fig4) == 2 * len(paper.ALPHA_BANDS) + 1 and "simultaneously" in fig4[-1]["claim"]
+    for r, nature, (lo, hi) in zip(fig4[0:-1:2], fig4[1:-1:2], paper.ALPHA_BANDS):
         inside = (values >= lo) & (values <= hi)
         assert r["reading"].startswith(f"{nonper[inside].mean():.0%} of the {inside.sum()} values")
         n_ch, n_qp = int((labels[inside] == "chaotic").sum()), int((labels[inside] == "quasi-periodic").sum())
@@ -84,7 +102,7 @@ def test_every_claim_row_is_filled_from_computed_data(smoke):
     sec4 = [r for r in rows if r["figure"] == "Sec. 4"]
     assert sec4[0]["ours"].startswith(f"lambda1 = {lyap['lambda1_bits']:.4f} ± ")
     study = json.loads((smoke / "cache/wolf/wolfstudy.json").read_text())
-    assert len(sec4) == 1 + len(COORDINATES)
+    assert len(sec4) == 1 + len(COORDINATES) == 1 + len(study["rows"])
     for r, row, name in zip(sec4[1:], study["rows"], COORDINATES):
         assert r["paper"] == f"{PAPER_WOLF_BITS[name]:g} bits/s" == row[1]
         assert [r[k] for k in ("claim", "ours", "status")] == [row[0], row[2], row[5]]
