@@ -82,6 +82,17 @@ def _hostile_cases():
                     yield pytest.param(name, action.option_strings[0], text, id=f"{name} {action.option_strings[0]} {text!r}")
 
 
+def test_the_hostile_value_sweep_covers_every_value_option():
+    """The sweep below is generated: an empty parameter list would make pytest skip it quietly, and
+    an option whose domain accepts every hostile text would never be tried. Every job, and every
+    option that is not free text, refuses at least one of HOSTILE."""
+    covered = {(name, flag) for name, flag, _ in (p.values for p in _hostile_cases())}
+    wanted = {(name, a.option_strings[0]) for name in JOBS for a in _value_options(name)
+              if not isinstance(a.domain, cli.Text)}
+    assert {name for name, _ in covered} == set(JOBS)
+    assert wanted and not wanted - covered, sorted(wanted - covered)
+
+
 @pytest.mark.parametrize("name, flag, text", list(_hostile_cases()))
 def test_hostile_values_are_one_line_errors_naming_the_option(name, flag, text, tmp_path, capsys, no_compute):
     rc = cli.run(JOBS[name].main, [flag, text] + out_args(name, tmp_path))
