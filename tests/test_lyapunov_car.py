@@ -90,11 +90,20 @@ def test_qr_spectra_of_mujoco_and_ode_agree_on_the_same_trajectory(on_attractor,
         assert s1.exponents[0] < -0.3  # stable periodic response
 
 
-def test_lambda1_is_negative_at_the_periodic_point_and_positive_at_58():
-    """alpha = 180: lambda1 = -0.62 (measured -0.618 +- 0.006 over 100 s); alpha = 58 over
-    100 s after a 30 s transient: 0.17 +- 0.05 (long-run value 0.136 +- 0.004)."""
+def test_lambda1_is_negative_at_the_periodic_point_and_positive_at_58(on_attractor):
+    """alpha = 180: a stable period-1 orbit, whose lambda1 is known exactly from its Floquet
+    multipliers, f ln max|mu| (the eigenvalues of the monodromy matrix, here the FD Jacobian of
+    the period map at the settled state: -0.621 1/s); Benettin's estimate over 60 s agrees within
+    4 of its standard errors. alpha = 58 over 100 s after a 30 s transient: 0.17 +- 0.05 (long-run
+    value 0.136 +- 0.004): positive, chaos."""
+    x, t0 = on_attractor[180]
+    y, M = engine.MujocoTangent(P, PERIODIC, t0=t0)(x)
+    assert np.abs(y - x).max() < 1e-7  # 100 periods from rest: on the orbit
+    floquet = PERIODIC.f * np.log(np.abs(np.linalg.eigvals(M)).max())
+    assert floquet < -0.3
     per = lyap.lambda1(P, PERIODIC, transient=20, duration=60)
-    assert per.ok and per.lambda1 + 4 * per.stderr < 0 and per.lambda1 < -0.3
+    assert per.ok and per.lambda1 + 4 * per.stderr < 0
+    assert abs(per.lambda1 - floquet) < 4 * per.stderr, (per.lambda1, per.stderr, floquet)
     cha = lyap.lambda1(P, CHAOTIC, transient=30, duration=100)
     assert cha.ok and cha.lambda1 > 0.03
     assert cha.lambda1_bits == pytest.approx(cha.lambda1 / np.log(2))
