@@ -27,7 +27,10 @@ BLOW_UPS = {"heave (DOF 0)": HEAVE, "roll": ROLL, "pitch": PITCH}
 def test_simulate_raises(params):
     with pytest.raises(fc.DivergenceError) as e:
         fc.simulate(params, fc.Road(), periods=2)
-    assert e.value.values and e.value.time is not None
+    # the error names the run's values (vehicle and road) and a time inside the run asked for
+    road = {f"road.{k}": v for k, v in fc.Road().asdict().items()}
+    assert e.value.values == {**params.asdict(), **road}
+    assert 0 < e.value.time <= 2 * fc.Road().period
 
 
 @pytest.mark.parametrize("params", BLOW_UPS.values(), ids=BLOW_UPS.keys())
