@@ -62,7 +62,8 @@ def test_poincare_cli_stroboscopic(tmp_path, capsys):
     np.testing.assert_allclose(pts["theta"][:, 0], z["q"][:, 2].astype(np.float32), rtol=0, atol=0)
 
 
-def test_poincare_cli_hyperplane_section(tmp_path, capsys):
+def test_poincare_cli_hyperplane_section(tmp_path, capsys, monkeypatch):
+    monkeypatch.setattr(poincare, "_CHUNK", 3)  # rollouts of 3 periods: crossings near the chunks' seams
     out = tmp_path / "h"
     rc = cli.run(poincare.main, ["--points", "15", "--transient", "10", "--section", "z_s=0", "--direction", "-1",
                                  "--out", str(out), "--steps-per-period", "64"])
@@ -72,6 +73,18 @@ def test_poincare_cli_hyperplane_section(tmp_path, capsys):
     np.testing.assert_array_equal(z["q"][:, 0], 0.0)
     assert np.all(z["qdot"][:, 0] < 0) and np.all(np.diff(z["t"]) > 0) and z["t"][0] > 10 / 3.2
     assert "z_s = 0" in io.load_meta(z)["section"]
+    # independently: the downward sign changes of z_s in one whole run from rest at the same step,
+    # located by linear interpolation between the samples; the same crossings, none missed or twice,
+    # each within linear interpolation's error h^2 max|z_s''| / 8, over |dz_s/dt| there, in time
+    tr = fc.simulate(periods=60, steps_per_period=64)
+    x, v, h = tr.q[:, 0], tr.qdot[:, 0], tr.timestep
+    i = np.flatnonzero((x[:-1] > 0) & (x[1:] <= 0))
+    t_lin = tr.t[i] + x[i] / (x[i] - x[i + 1]) * h
+    bound = h * h * np.abs(np.diff(v) / h).max() / (8 * np.abs(v[i]))
+    after = t_lin > 10 / 3.2
+    t_lin, bound = t_lin[after][:15], bound[after][:15]
+    assert len(t_lin) == 15
+    assert np.all(np.abs(z["t"] - t_lin) <= bound), np.abs(z["t"] - t_lin) / bound
 
 
 def test_poincare_cli_level_never_crossed_is_one_line(tmp_path, capsys):
