@@ -209,6 +209,52 @@ def test_simultaneity_counts_alpha_where_coordinates_disagree():
     assert c.status == "differs"
 
 
+def _continuation_folder(folder, param, values, stable, start, stops, bifurcations):
+    """A hand-made continuation stage: branch.npz (period-1 points) and bifurcations.csv."""
+    from fullcar_mj.studies.orbits import TABLE_HEADER
+    folder.mkdir()
+    np.savez(folder / "branch.npz", values=values, stable=stable, period=np.ones(len(values), int),
+             meta=json.dumps({"param": param, "start": start, "stops": stops}))
+    with open(folder / "bifurcations.csv", "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(TABLE_HEADER)
+        for kind, value, mu in bifurcations:
+            w.writerow([kind, param, value, mu.real, mu.imag, abs(mu), "", 1])
+    return folder
+
+
+def test_orbit_claims_from_a_hand_made_continuation(tmp_path):
+    """The orbit rows on bifurcations placed by hand, so that every status is known without the
+    code: (the smoke fidelity's branches have no bifurcation near a paper feature, so the smoke
+    report exercises only the 'outside' and 'no bifurcation found' rows). The distances are far
+    from the match tolerances (0.01-0.05 Hz against 0.41-0.58 Hz; 1.6-6 deg against 92 deg)."""
+    assert 0.05 < claims.ORBIT_MATCH_HZ < 0.41 and 6.0 < claims.ORBIT_MATCH_DEG < 91.0
+    # in alpha: a Neimark-Sacker point at 288.4 deg, 1.6 deg before the band edge at 290 and, as a
+    # phase, 91.6 deg from the edge at 20 deg (nearer than 130 deg); a period doubling at 130 deg
+    v = np.arange(0.0, 360.0, 1.0)
+    alpha = _continuation_folder(tmp_path / "alpha", "alpha", v, v < 288.4, 0.0, [359.0],
+                                 [("neimark-sacker", 288.4, np.exp(0.9j)), ("period-doubling", 130.0, -1 + 0j)])
+    rows = {r.paper: r for r in claims.band_edge_claims(alpha)}
+    assert list(rows) == ["20 deg", "38 deg", "136 deg", "290 deg"]
+    assert [rows[e].status for e in rows] == ["differs", "differs", "agrees", "agrees"]
+    assert [rows[e].difference for e in rows] == ["-91.60 deg", "+92.00 deg", "-6.00 deg", "-1.60 deg"]
+    assert rows["290 deg"].ours.startswith("Neimark-Sacker of the period-1 orbit at 288.4000 deg")
+    assert "stable below and unstable above" in rows["290 deg"].reading
+    assert rows["136 deg"].ours.startswith("period doubling of the period-1 orbit at 130.0000 deg")
+    # in f, continued over 2.8-4.0 Hz: a fold at 3.50 Hz (the jumps at 3.51 up and 3.55 down), a
+    # period doubling at 3.95 Hz (the jump at 3.91: close, no fold near it), nothing near 2.92 Hz;
+    # 4.76 and 4.82 Hz lie outside the continued range
+    f = np.linspace(2.8, 4.0, 121)
+    fdir = _continuation_folder(tmp_path / "f", "f", f, np.ones(len(f), bool), 2.8, [4.0],
+                                [("fold", 3.50, 1 + 0j), ("period-doubling", 3.95, -1 + 0j)])
+    rows = claims.jump_claims(fdir)
+    assert [(r.paper, r.status) for r in rows] == [("2.92 Hz", "differs"), ("3.51 Hz", "agrees"),
+                                                   ("3.55 Hz", "agrees"), ("3.91 Hz", "close"),
+                                                   ("4.76 Hz", "outside"), ("4.82 Hz", "outside")]
+    assert [r.difference for r in rows[:4]] == ["+0.580 Hz", "-0.010 Hz", "-0.050 Hz", "+0.040 Hz"]
+    assert all(r.figure == "Fig. 3 / orbits" for r in rows)
+
+
 def test_a_stage_fingerprint_holds_every_project_module_its_job_loads():
     """The cache key is read from the import statements: every project file a job has loaded once
     imported (in a fresh interpreter) is in its stage's fingerprint, and a change to any of them
