@@ -3,6 +3,7 @@ from the computed data, stages are cached by their inputs, and bad input names t
 
 import csv
 import json
+import math
 import re
 
 import numpy as np
@@ -34,13 +35,17 @@ def _claims(out):
 def test_every_claim_row_is_filled_from_computed_data(smoke):
     meta, rows = _claims(smoke)
     assert len(rows) == N_CLAIMS
+    # the f range the smoke fidelity continues the orbits over, from the stage's own arguments
+    args = stages.FIDELITIES["smoke"]["orbits_f"]
+    f_lo, f_hi = sorted(float(args[args.index(k) + 1]) for k in ("--start", "--stop"))
     assert meta["absent"] == [] and set(meta["stages"]) == set(stages.STAGES)
     for r in rows:
         for k, v in r.items():
             assert isinstance(v, str) and v.strip(), (k, r)
             assert not re.search(r"\b(nan|None|TODO|inf)\b", v), (k, r)
-        if r["figure"] == "Fig. 3 / orbits":  # smoke continues 2.5-2.7 Hz only
-            assert r["status"] == ("outside" if not 2.5 <= float(r["paper"].split()[0]) <= 2.7 else r["status"]), r
+        if r["figure"] == "Fig. 3 / orbits":  # a jump outside the continued range is not compared
+            inside = f_lo <= float(r["paper"].split()[0]) <= f_hi
+            assert r["status"] in (("agrees", "close", "differs") if inside else ("outside",)), r
             continue
         assert r["status"] in ("agrees", "close", "differs", "missing"), r  # the grid covers every feature
 
@@ -49,6 +54,7 @@ def test_every_claim_row_is_filled_from_computed_data(smoke):
         paper_rows = [c for c in csv.DictReader(f) if c["paper_hz"]]
     fig3 = [r for r in rows if r["figure"] == "Fig. 3"]
     assert len(fig3) == len(paper_rows) == len(paper.FEATURES)
+    assert any(c["found_hz"] for c in paper_rows)  # else the comparison below compares nothing
     for r, c in zip(fig3, paper_rows):
         assert r["paper"] == f"{c['paper_hz']} Hz"
         if c["found_hz"]:
@@ -63,10 +69,22 @@ def test_every_claim_row_is_filled_from_computed_data(smoke):
     edges = [r for r in rows if r["figure"] == "Fig. 4 / orbits"]
     assert len(edges) == N_EDGES
     with open(smoke / "cache/orbits_alpha/bifurcations.csv", newline="") as f:
-        if not list(csv.DictReader(f)):
-            assert all(r["ours"] == "no bifurcation found" for r in edges)
+        found = [(float(b["value"]), b["kind"]) for b in csv.DictReader(f)]
+    inner = [(e, lo, hi) for lo, hi in paper.ALPHA_BANDS for e in (lo, hi) if e not in (0.0, 360.0)]
+    assert [r["paper"] for r in edges] == [f"{e:g} deg" for e, _, _ in inner]
+    for r, (e, _, _) in zip(edges, inner):
+        if not found:
+            assert r["ours"] == "no bifurcation found" and r["status"] == "differs", r
+            continue
+        # the nearest located bifurcation (alpha is a phase: distances modulo 360 deg), from the CSV
+        value, kind = min(found, key=lambda b: abs(math.remainder(b[0] - e, 360.0)))
+        delta = math.remainder(value - e, 360.0)
+        assert f"{value:.4f} deg" in r["ours"] and r["difference"] == f"{delta:+.2f} deg", (r, value, kind)
+        assert r["status"] == ("agrees" if abs(delta) <= claims.ORBIT_MATCH_DEG else "differs"), (r, delta)
     fig4 = [r for r in rows if r["figure"] == "Fig. 4"]
-    for r, nature, (lo, hi) in zip(fig4[0::2], fig4[1::2], paper.ALPHA_BANDS):
+    # a claim and a nature row per band (zip stops at the shortest), then the simultaneity claim
+    assert len(fig4) == 2 * len(paper.ALPHA_BANDS) + 1 and "simultaneously" in fig4[-1]["claim"]
+    for r, nature, (lo, hi) in zip(fig4[0:-1:2], fig4[1:-1:2], paper.ALPHA_BANDS):
         inside = (values >= lo) & (values <= hi)
         assert r["reading"].startswith(f"{nonper[inside].mean():.0%} of the {inside.sum()} values")
         n_ch, n_qp = int((labels[inside] == "chaotic").sum()), int((labels[inside] == "quasi-periodic").sum())
@@ -84,7 +102,7 @@ def test_every_claim_row_is_filled_from_computed_data(smoke):
     sec4 = [r for r in rows if r["figure"] == "Sec. 4"]
     assert sec4[0]["ours"].startswith(f"lambda1 = {lyap['lambda1_bits']:.4f} ± ")
     study = json.loads((smoke / "cache/wolf/wolfstudy.json").read_text())
-    assert len(sec4) == 1 + len(COORDINATES)
+    assert len(sec4) == 1 + len(COORDINATES) == 1 + len(study["rows"])
     for r, row, name in zip(sec4[1:], study["rows"], COORDINATES):
         assert r["paper"] == f"{PAPER_WOLF_BITS[name]:g} bits/s" == row[1]
         assert [r[k] for k in ("claim", "ours", "status")] == [row[0], row[2], row[5]]
@@ -189,6 +207,52 @@ def test_simultaneity_counts_alpha_where_coordinates_disagree():
     assert c.ours.startswith("all seven periodic or all non-periodic at 2 of 3 values")
     assert c.difference == "1 values disagree" and "alpha [deg]: 30 " in c.reading
     assert c.status == "differs"
+
+
+def _continuation_folder(folder, param, values, stable, start, stops, bifurcations):
+    """A hand-made continuation stage: branch.npz (period-1 points) and bifurcations.csv."""
+    from fullcar_mj.studies.orbits import TABLE_HEADER
+    folder.mkdir()
+    np.savez(folder / "branch.npz", values=values, stable=stable, period=np.ones(len(values), int),
+             meta=json.dumps({"param": param, "start": start, "stops": stops}))
+    with open(folder / "bifurcations.csv", "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(TABLE_HEADER)
+        for kind, value, mu in bifurcations:
+            w.writerow([kind, param, value, mu.real, mu.imag, abs(mu), "", 1])
+    return folder
+
+
+def test_orbit_claims_from_a_hand_made_continuation(tmp_path):
+    """The orbit rows on bifurcations placed by hand, so that every status is known without the
+    code: (the smoke fidelity's branches have no bifurcation near a paper feature, so the smoke
+    report exercises only the 'outside' and 'no bifurcation found' rows). The distances are far
+    from the match tolerances (0.01-0.05 Hz against 0.41-0.58 Hz; 1.6-6 deg against 92 deg)."""
+    assert 0.05 < claims.ORBIT_MATCH_HZ < 0.41 and 6.0 < claims.ORBIT_MATCH_DEG < 91.0
+    # in alpha: a Neimark-Sacker point at 288.4 deg, 1.6 deg before the band edge at 290 and, as a
+    # phase, 91.6 deg from the edge at 20 deg (nearer than 130 deg); a period doubling at 130 deg
+    v = np.arange(0.0, 360.0, 1.0)
+    alpha = _continuation_folder(tmp_path / "alpha", "alpha", v, v < 288.4, 0.0, [359.0],
+                                 [("neimark-sacker", 288.4, np.exp(0.9j)), ("period-doubling", 130.0, -1 + 0j)])
+    rows = {r.paper: r for r in claims.band_edge_claims(alpha)}
+    assert list(rows) == ["20 deg", "38 deg", "136 deg", "290 deg"]
+    assert [rows[e].status for e in rows] == ["differs", "differs", "agrees", "agrees"]
+    assert [rows[e].difference for e in rows] == ["-91.60 deg", "+92.00 deg", "-6.00 deg", "-1.60 deg"]
+    assert rows["290 deg"].ours.startswith("Neimark-Sacker of the period-1 orbit at 288.4000 deg")
+    assert "stable below and unstable above" in rows["290 deg"].reading
+    assert rows["136 deg"].ours.startswith("period doubling of the period-1 orbit at 130.0000 deg")
+    # in f, continued over 2.8-4.0 Hz: a fold at 3.50 Hz (the jumps at 3.51 up and 3.55 down), a
+    # period doubling at 3.95 Hz (the jump at 3.91: close, no fold near it), nothing near 2.92 Hz;
+    # 4.76 and 4.82 Hz lie outside the continued range
+    f = np.linspace(2.8, 4.0, 121)
+    fdir = _continuation_folder(tmp_path / "f", "f", f, np.ones(len(f), bool), 2.8, [4.0],
+                                [("fold", 3.50, 1 + 0j), ("period-doubling", 3.95, -1 + 0j)])
+    rows = claims.jump_claims(fdir)
+    assert [(r.paper, r.status) for r in rows] == [("2.92 Hz", "differs"), ("3.51 Hz", "agrees"),
+                                                   ("3.55 Hz", "agrees"), ("3.91 Hz", "close"),
+                                                   ("4.76 Hz", "outside"), ("4.82 Hz", "outside")]
+    assert [r.difference for r in rows[:4]] == ["+0.580 Hz", "-0.010 Hz", "-0.050 Hz", "+0.040 Hz"]
+    assert all(r.figure == "Fig. 3 / orbits" for r in rows)
 
 
 def test_a_stage_fingerprint_holds_every_project_module_its_job_loads():
