@@ -10,6 +10,7 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 DOC = ROOT / "docs" / "benchmarks.md"
 BENCHMARKS = sorted(p.stem for p in (ROOT / "benchmarks").glob("bench_*.py"))
+assert len(BENCHMARKS) >= 8, BENCHMARKS  # a glob that found nothing would make the loops below vacuous
 
 
 def load_record():

@@ -375,10 +375,25 @@ def jump(oms, states):
     return oms[j], oms[j + 1]
 
 
+def harmonic_balance_folds(c, g, F):
+    """The folds (Omega_lower, Omega_upper) of the first-harmonic balance of q'' + c q' + q + g q^3 =
+    F cos(Omega t): the turning points of Omega(a) on [(1 - W^2 + 3 g a^2 / 4)^2 + (c W)^2] a^2 = F^2
+    (its upper root in W^2). It neglects the third harmonic, of relative size ~ g a^2 / 32."""
+    a = np.linspace(0.05, 4.0, 400_001)
+    k, r = 1 + 0.75 * g * a ** 2, F ** 2 / a ** 2
+    disc = (2 * k - c ** 2) ** 2 - 4 * (k ** 2 - r)
+    real = disc >= 0  # amplitudes a that the forcing can reach at some Omega
+    w = np.sqrt((2 * k[real] - c ** 2 + np.sqrt(disc[real])) / 2)
+    turn = np.flatnonzero(np.diff(np.sign(np.diff(w))) != 0) + 1
+    lo, hi = sorted(w[turn])
+    return lo, hi
+
+
 def test_duffing_folds_match_the_jumps_of_a_stepped_sweep():
     """q'' + 0.05 q' + q + 0.1 q^3 = 0.18 cos(Omega t): the continuation in Omega from 1.0 to 1.45
-    passes both folds of the S-curve (dOmega/ds changes sign twice; measured at Omega = 1.26960 and
-    1.11570 with this RK4 map; 'near 1.27 and 1.116' within 0.005), the middle branch between
+    passes both folds of the S-curve (dOmega/ds changes sign twice), each within 0.5 % of the folds
+    of the first-harmonic balance (1.11559 and 1.26754; the RK4 map's are 1e-4 and 2e-3 above,
+    the third harmonic's share at the upper fold's amplitude 2.8), the middle branch between
     them is unstable and the others stable; each fold lies within the sweep step (0.005) of the
     jump of a stepped sweep of the same map (up: at the upper fold; down: at the lower one)."""
     x = (0.0, 0.0)
@@ -390,7 +405,9 @@ def test_duffing_folds_match_the_jumps_of_a_stepped_sweep():
     assert len(folds) == 2 and len(br.special) == 2, [(s.kind, s.value) for s in br.special]
     upper, lower = folds
     assert upper.turns_back and lower.turns_back
-    assert abs(upper.value - 1.27) < 5e-3 and abs(lower.value - 1.116) < 5e-3
+    hb_lower, hb_upper = harmonic_balance_folds(0.05, 0.1, 0.18)
+    assert abs(upper.value - hb_upper) < 5e-3 * hb_upper and abs(lower.value - hb_lower) < 5e-3 * hb_lower, \
+        (upper.value, hb_upper, lower.value, hb_lower)
     turns = np.sum(np.diff(np.sign(np.diff(br.values))) != 0)
     assert turns == 2
     i, j = upper.index, lower.index

@@ -134,7 +134,7 @@ def test_bad_input_is_one_line_naming_the_option(tmp_path, argv, names):
                        capture_output=True, text=True, timeout=120)
     assert r.returncode == 2, r.stderr
     lines = [ln for ln in r.stderr.strip().splitlines() if ln.strip()]
-    assert names in lines[-1] and "Traceback" not in r.stderr
+    assert len(lines) == 1 and names in lines[0] and "Traceback" not in r.stderr, r.stderr
     assert not (tmp_path / "c" / "branch.npz").exists()
 
 
@@ -146,7 +146,8 @@ def test_start_that_does_not_converge_is_refused(tmp_path):
     r = subprocess.run([sys.executable, "-m", "fullcar_mj.continuation", "--start", "180",
                         "--stop", "190", "--from", str(bad), "--out", str(tmp_path / "c")],
                        capture_output=True, text=True, timeout=300)
-    assert r.returncode == 2 and "--start" in r.stderr.strip().splitlines()[-1], r.stderr
+    lines = r.stderr.strip().splitlines()
+    assert r.returncode == 2 and len(lines) == 1 and "--start" in lines[0] and "Newton" in lines[0], r.stderr
 
 
 def test_fd_step_of_the_monodromy_sits_between_the_kinks_and_rounding():

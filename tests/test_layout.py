@@ -129,6 +129,7 @@ def test_no_module_imports_a_private_name_of_another(path):
 
 
 def test_top_level_modules_are_thin_jobs():
+    assert len(list((ROOT / "fullcar_mj").glob("*.py"))) >= 10
     for path in sorted((ROOT / "fullcar_mj").glob("*.py")):
         if path.name == "__init__.py":
             continue

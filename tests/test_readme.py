@@ -30,11 +30,14 @@ def test_the_python_example_runs(tmp_path):
 
 def test_every_link_and_image_of_the_readme_exists():
     """Relative links and images of the README and docs/ point at files of the repository."""
+    checked = 0
     for page in [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]:
         for target in re.findall(r"\]\(([^)#\s]+)(?:#[^)]*)?\)", page.read_text()):
             if "://" in target:
                 continue
             assert (page.parent / target).exists(), f"{page.relative_to(ROOT)} links to missing {target}"
+            checked += 1
+    assert checked >= 40, checked  # the pages link to each other dozens of times: a regex gone wrong checks none
 
 
 def test_nothing_in_the_repository_points_outside_it():

@@ -86,7 +86,7 @@ def test_degenerate_settings_are_rejected_with_a_reason_and_not_counted(lorenz):
     assert status == ["ok"] + ["rejected"] * 6
     words = ["not shorter than the series", "shorter than one sample", "evolution time 0.04 s is zero samples",
              "exceeds the signal", "min_scale 0.2 is not below max_scale 0.1", "too short for 10 evolutions"]
-    for (i, name, why), w in zip(st.rejected(), words):
+    for (i, name, why), w in zip(st.rejected(), words, strict=True):
         assert name == "x" and w in why, (why, w)
     assert np.isnan(st.lambda1[1:]).all() and np.isfinite(st.lambda1[0])
     s = summarize(st, {"x": 0.906})
@@ -187,7 +187,14 @@ def cli_csv(path):
 def test_job_rows_read_the_summary(smoke):
     summary = json.loads((smoke / "wolfstudy.json").read_text())
     rows = wolf_rows(summary)
-    assert [list(r) for r in rows] == summary["rows"]
+    # each row from the per-coordinate summary it reads, not from the function that wrote "rows"
+    for r, c in zip(rows, COORDINATES, strict=True):
+        s = summary["coordinates"][c]
+        if s["all"]["n"]:
+            assert f"{s['all']['min']:.3f}-{s['all']['max']:.3f}" in r[2], (r[2], s["all"])
+        want = "agrees" if s.get("target_inside_reasonable") else "close" if s.get("target_inside_all") else \
+            "differs" if s["all"]["n"] else "missing"
+        assert r[5] == want, (c, r[5], want)
     assert [r[0] for r in rows] == [f"Wolf exponent of {c} (t = 5-45 s)" for c in COORDINATES]
     assert all(r[5] in ("agrees", "close", "differs") for r in rows)
     for extra in (consistency_row(summary), joint_row(summary)):
