@@ -195,7 +195,7 @@ def main(argv: list[str] | None = None) -> int:
         try:
             run.run(scan.label_task, tasks(), finished)
         except KeyboardInterrupt:
-            print(f"kept the {int(done.sum())} finished of {n} values in {out / 'bifurcation.npz'}")
+            print(f"kept the {int(done.sum())} finished of {n} values in {out / 'bifurcation.npz'}; continue with --resume")
             raise
         finally:
             bar.close()

@@ -164,3 +164,104 @@ def test_a_finished_run_leaves_no_lock_file_and_a_held_folder_is_still_refused(t
     again = subprocess.run([sys.executable, "-c", "from fullcar_mj.shell import output; "
                             f"output.claim({str(folder)!r}); output.release_claims()"], cwd=ROOT)
     assert again.returncode == 0 and list(folder.iterdir()) == []
+
+
+# ------------------------------------------------------------------------------------------------
+# SIGTERM: what timeout, SLURM, Kubernetes and docker stop send
+
+
+def start_job(module, *argv):
+    env = {**os.environ, "FULLCAR_NO_PROGRESS": "1", "MPLBACKEND": "Agg"}
+    return subprocess.Popen([sys.executable, "-m", module, *argv], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            env=env, cwd=ROOT, text=True)
+
+
+def terminate_when(p, ready, timeout=240):
+    """SIGTERM to p once ready() holds; its (rc, stdout, stderr)."""
+    t0 = time.monotonic()
+    while not ready():
+        assert p.poll() is None, ("the job ended before it could be terminated", p.communicate())
+        assert time.monotonic() - t0 < timeout, "the job never got ready"
+        time.sleep(0.05)
+    p.send_signal(15)
+    out, err = p.communicate(timeout=120)
+    return p.returncode, out, err
+
+
+def hidden(folder):
+    return [q.name for q in Path(folder).rglob(".*") if q.name != ".fullcar-mj.lock"]
+
+
+def same_npz(a, b, skip=("meta",)):
+    import numpy as np
+    with np.load(a) as x, np.load(b) as y:
+        assert sorted(x.files) == sorted(y.files)
+        for k in x.files:
+            if k not in skip:
+                assert np.array_equal(x[k], y[k], equal_nan=x[k].dtype.kind == "f"), k
+
+
+def test_sigterm_to_bifurcate_keeps_the_finished_blocks_and_resume_is_bit_identical(tmp_path):
+    import numpy as np
+    args = ["--param", "alpha", "--start", "0", "--stop", "350", "--num", "40", "--periods", "160", "--keep", "8",
+            "--no-early-exit", "--threads", "1"]
+    ref, part = tmp_path / "ref", tmp_path / "part"
+    assert run_job("fullcar_mj.bifurcate", *args, "--out", str(ref)).returncode == 0
+    p = start_job("fullcar_mj.bifurcate", *args, "--out", str(part))
+    rc, out, err = terminate_when(p, lambda: (part / "bifurcation.npz").exists())
+    assert rc == 143 and "terminated (SIGTERM)" in err and err.count("\n") == 1 and "Traceback" not in err, err
+    assert "kept the" in out and "--resume" in out, out
+    with np.load(part / "bifurcation.npz") as z:
+        kept = int(z["done"].sum())
+    assert 0 < kept < 40 and hidden(part) == [] and not (part / ".fullcar-mj.lock").exists()
+    r = run_job("fullcar_mj.bifurcate", *args, "--resume", "--out", str(part))
+    assert r.returncode == 0, r.stderr
+    same_npz(ref / "bifurcation.npz", part / "bifurcation.npz")
+    changed = [("120" if a == "160" else a) for a in args]  # --periods 120: other numbers, refused
+    other = run_job("fullcar_mj.bifurcate", *changed, "--resume", "--out", str(part))
+    assert other.returncode == 2 and b"--resume" in other.stderr and b"periods" in other.stderr, other.stderr
+
+
+def test_sigterm_to_a_sweep_keeps_what_the_time_checkpoint_saved_and_resume_is_bit_identical(tmp_path):
+    args = ["--fmin", "3.0", "--fmax", "3.6", "--df", "0.03", "--dwell", "8", "--no-early-exit", "--threads", "1"]
+    ref, part = tmp_path / "ref", tmp_path / "part"
+    assert run_job("fullcar_mj.sweep", *args, "--out", str(ref)).returncode == 0
+    p = start_job("fullcar_mj.sweep", *args, "--checkpoint-seconds", "0.5", "--out", str(part))
+    rc, out, err = terminate_when(p, lambda: (part / "checkpoint.npz").exists())
+    assert rc == 143 and "terminated (SIGTERM)" in err and "Traceback" not in err, err
+    assert "continue with --resume" in out and hidden(part) == [], (out, hidden(part))
+    r = run_job("fullcar_mj.sweep", *args, "--resume", "--out", str(part))
+    assert r.returncode == 0, r.stderr
+    same_npz(ref / "sweep.npz", part / "sweep.npz")
+
+
+def test_sigterm_to_replay_leaves_no_temporary_recording(tmp_path):
+    rrd = tmp_path / "long.rrd"
+    p = start_job("fullcar_mj.replay", "--duration", "3000", "--rrd", str(rrd))
+    rc, out, err = terminate_when(p, lambda: any(tmp_path.glob(".long.rrd.*")))
+    assert rc == 143 and "terminated (SIGTERM)" in err, err
+    assert list(tmp_path.iterdir()) == []  # neither the recording nor its hidden temporary file
+
+
+def test_sigterm_to_chaosmap_keeps_its_tiles_and_resume_is_bit_identical(tmp_path):
+    import zarr
+    args = ["--x", "alpha=0:350:6", "--y", "f=3.1,3.2,3.3", "--periods", "100", "--keep", "8",
+            "--lyapunov-periods", "20", "--tile-points", "3", "--scheduler", "none", "--no-early-exit"]
+    ref, part = tmp_path / "ref", tmp_path / "part"
+    assert run_job("fullcar_mj.chaosmap", *args, "--out", str(ref)).returncode == 0
+
+    def some_tiles():
+        try:
+            return 0 < zarr.open_group(part / "map.zarr", mode="r")["done"][:].sum()
+        except Exception:  # noqa: BLE001 - the store is being created
+            return False
+    p = start_job("fullcar_mj.chaosmap", *args, "--out", str(part))
+    rc, out, err = terminate_when(p, some_tiles)
+    assert rc == 143 and "terminated (SIGTERM)" in err and "Traceback" not in err, err
+    assert "--resume" in out
+    r = run_job("fullcar_mj.chaosmap", *args, "--resume", "--out", str(part))
+    assert r.returncode == 0, r.stderr
+    a, b = zarr.open_group(ref / "map.zarr", mode="r"), zarr.open_group(part / "map.zarr", mode="r")
+    for name, _ in a.arrays():
+        import numpy as np
+        assert np.array_equal(a[name][:], b[name][:], equal_nan=a[name].dtype.kind == "f"), name
