@@ -65,7 +65,9 @@ def build_parser() -> cli.ArgumentParser:
     runner.add_arguments(p, default="local", local=True)
     rerun_log.add_arguments(p)
     p.add_argument("--resume", action="store_true", help="compute only the tiles missing from an existing "
-                   "map.zarr made with the same settings")
+                   "map.zarr made with the same settings (every chunk they rely on checked; damaged tiles again)")
+    p.add_argument("--verify", action="store_true", help="check the existing map.zarr made with these settings, "
+                   "chunk by chunk, and say what is damaged; compute nothing (exit 1 when damaged)")
     cli.option(p, "--out", cli.Text("a folder"), default=str(DEFAULT_OUT), help=f"output folder (default {DEFAULT_OUT})")
     return p
 
@@ -99,7 +101,7 @@ def main(argv: list[str] | None = None) -> int:
     per_point = (s.periods + 2 * (s.align_periods + s.lyapunov_periods)) * spp / STEPS_PER_SECOND
     points = args.tile_points or max(1, round(TILE_SECONDS / per_point))
     shape = scan.tile_shape(nx, ny, points, args.follow, args.follow_axis == "x")
-    scheduler = runner.check_scheduler(args.scheduler)
+    scheduler = None if args.verify else runner.check_scheduler(args.scheduler)  # a check computes nothing
     rerun_log.check_target(args)
     output.check_folder(args.out)
     settings = json.loads(output.to_json(dict(
@@ -111,7 +113,7 @@ def main(argv: list[str] | None = None) -> int:
     t0 = time.perf_counter()
     with runner.Runner(scheduler, workers=args.workers, dashboard=args.dashboard,
                        connect_timeout=args.connect_timeout) as run:
-        out = output.claim(args.out, (FIGURE,), resume=args.resume)
+        out = output.claim(args.out, (FIGURE,), resume=args.resume or args.verify)
         store = maps.MapStore(out / STORE, args.x, args.y, branches, shape)
         meta = output.metadata(
             command=output.command_line("fullcar_mj.chaosmap", argv), job="chaosmap", **settings,
@@ -121,13 +123,26 @@ def main(argv: list[str] | None = None) -> int:
             model=str(Path(args.model).resolve()), state_order=list(COORDINATES), label_codes=list(scan.LABEL_CODES),
             units={xname: unit_of(xname), yname: unit_of(yname), "lambda1": "1/s"},
             early_exit_rule=settle.metadata(s.early_exit), fingerprint=fp, **runner.describe(run))
-        if args.resume and store.path.exists():
+        every = scan.tiles(ny, nx, shape)
+        if (args.resume or args.verify) and store.path.exists():
+            option = "--verify" if args.verify else "--resume"
             old = store.attrs()
             if old.get("fingerprint") != fp:
                 diff = _differences(old.get("settings", {}), settings) or ["the store's layout"]
-                raise ParameterError("--resume", str(store.path), "a store made with the same settings",
+                raise ParameterError(option, str(store.path), "a store made with the same settings",
                                      "it was made with other " + ", ".join(diff) + "; run without --resume to replace it")
-            done = store.done().reshape(nb, ny, nx)
+            done, problems = store.verify(every)
+            done = done.reshape(nb, ny, nx)
+            if problems:
+                print(f"{store.path}: {len(problems)} damaged tile(s), {'to be computed again' if args.resume else 'not changed'}"
+                      f": {'; '.join(problems[:5])}{'; ...' if len(problems) > 5 else ''}")
+            if args.verify:
+                whole = sum(bool(done[:, ysl, xsl].all()) for _, _, ysl, xsl in every)
+                print(f"{store.path}: {whole} of {len(every)} tiles complete and intact"
+                      + ("" if problems else ", nothing damaged"))
+                return 1 if problems else 0
+        elif args.verify:
+            raise ParameterError("--verify", str(store.path), "an existing map store", "there is none")
         else:
             if store.path.is_symlink() or (store.path.exists() and not (store.path / ".zgroup").is_file()):
                 raise ParameterError("--out", str(out), f"a folder whose {STORE} is a map store (or absent)",
@@ -138,7 +153,6 @@ def main(argv: list[str] | None = None) -> int:
                               meta=json.loads(output.to_json(meta)), label_codes=list(scan.LABEL_CODES),
                               dims=list(store.dims)))
             done = np.zeros((nb, ny, nx), bool)
-        every = scan.tiles(ny, nx, shape)
         todo = {f"chaosmap-{fp[:16]}-{i}-{j}": (ysl, xsl) for i, j, ysl, xsl in every
                 if not done[:, ysl, xsl].all()}
         task_s = s if run.in_process else dataclasses.replace(s, threads=1)  # one thread per worker

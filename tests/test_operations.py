@@ -265,3 +265,73 @@ def test_sigterm_to_chaosmap_keeps_its_tiles_and_resume_is_bit_identical(tmp_pat
     for name, _ in a.arrays():
         import numpy as np
         assert np.array_equal(a[name][:], b[name][:], equal_nan=a[name].dtype.kind == "f"), name
+
+
+# ------------------------------------------------------------------------------------------------
+# a chaos-map store damaged on disk
+
+
+MAP = ["--x", "alpha=0:300:6", "--y", "f=3.1,3.2", "--periods", "60", "--keep", "8", "--lyapunov-periods", "20",
+       "--tile-points", "3", "--scheduler", "none", "--no-early-exit"]
+
+
+@pytest.fixture(scope="module")
+def map_store(tmp_path_factory):
+    out = tmp_path_factory.mktemp("map") / "m"
+    assert cli.run(chaosmap.main, MAP + ["--out", str(out)]) == 0
+    return out
+
+
+def store_arrays(path):
+    import numpy as np
+    import zarr
+    g = zarr.open_group(path, mode="r")
+    return {name: np.asarray(a[:]) for name, a in g.arrays()}
+
+
+@pytest.mark.parametrize("damage", ["delete", "truncate"])
+def test_a_damaged_chunk_is_found_said_and_recomputed_bit_identically(damage, map_store, tmp_path, capsys):
+    import shutil
+
+    import numpy as np
+    out = tmp_path / "m"
+    shutil.copytree(map_store, out)
+    chunk = out / "map.zarr" / "lambda1" / "1.1"
+    assert chunk.is_file()
+    if damage == "delete":
+        chunk.unlink()
+    else:
+        chunk.write_bytes(chunk.read_bytes()[:7])
+    rc = cli.run(chaosmap.main, MAP + ["--verify", "--out", str(out)])
+    said = capsys.readouterr().out
+    assert rc == 1 and "1 damaged tile" in said and "tile 1,1" in said and "3 of 4 tiles" in said, said
+    assert (chunk.exists() if damage == "truncate" else not chunk.exists())  # --verify changes nothing
+    assert cli.run(chaosmap.main, MAP + ["--resume", "--out", str(out)]) == 0
+    said = capsys.readouterr().out
+    assert "1 damaged tile" in said and "to be computed again" in said and "computed 1 tiles, 3 were done" in said, said
+    want, got = store_arrays(map_store / "map.zarr"), store_arrays(out / "map.zarr")
+    for name in want:
+        assert np.array_equal(want[name], got[name], equal_nan=want[name].dtype.kind == "f"), name
+    assert cli.run(chaosmap.main, MAP + ["--verify", "--out", str(out)]) == 0
+    assert "4 of 4 tiles complete and intact, nothing damaged" in capsys.readouterr().out
+
+
+def test_a_periodic_point_without_lambda1_is_damage(map_store, tmp_path, capsys):
+    """A chunk replaced by one of NaNs (a store written by something else, or bits lost) is readable,
+    but a periodic point with no lambda1 cannot come from the job: that tile is computed again."""
+    import shutil
+
+    import numpy as np
+    import zarr
+    out = tmp_path / "m"
+    shutil.copytree(map_store, out)
+    g = zarr.open_group(out / "map.zarr", mode="r+")
+    label, period = g["label"][:], g["period"][:]
+    periodic = np.argwhere((label == 1) & (period > 0))
+    assert periodic.size, "the grid has no periodic point to damage"
+    y, x = periodic[0]
+    lam = g["lambda1"][:]
+    lam[y, x] = np.nan
+    g["lambda1"][:] = lam
+    rc = cli.run(chaosmap.main, MAP + ["--verify", "--out", str(out)])
+    assert rc == 1 and "a periodic point has no lambda1" in capsys.readouterr().out

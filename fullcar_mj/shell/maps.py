@@ -151,9 +151,59 @@ class MapStore:
         region = {self.y[0]: ys, self.x[0]: xs}
         if len(self.branches) > 1:
             region["branch"] = slice(None)
-        xr.Dataset(data).to_zarr(self.path, region=region, mode="r+", consolidated=False)
+        # every chunk written, also one that equals the fill value (zarr leaves those out by default),
+        # so that a chunk file missing from a tile marked done is damage (verify)
+        xr.Dataset(data).to_zarr(self.path, region=region, mode="r+", consolidated=False, write_empty_chunks=True)
         done = np.ones(data["label"][1].shape, bool)
-        xr.Dataset({"done": (self.dims, done)}).to_zarr(self.path, region=region, mode="r+", consolidated=False)
+        xr.Dataset({"done": (self.dims, done)}).to_zarr(self.path, region=region, mode="r+", consolidated=False,
+                                                       write_empty_chunks=True)
+
+    def chunk_files(self, name: str, ys: slice, xs: slice) -> list[Path]:
+        """The chunk files of array `name` that hold the tile (ys, xs), every branch (zarr 2, '.')."""
+        ty, tx = self.shape
+        i, j = ys.start // ty, xs.start // tx
+        lead = [(b,) for b in range(len(self.branches))] if len(self.branches) > 1 else [()]
+        tail = (0,) if name == "amplitude" else ()
+        return [self.path / name / ".".join(map(str, (*b, i, j, *tail))) for b in lead]
+
+    def verify(self, tiles) -> tuple[np.ndarray, list[str]]:
+        """(done, problems): which points are done after checking every chunk that a tile marked done
+        relies on -- present, readable, and consistent (a computed label; a periodic point with a
+        finite lambda1) -- and a sentence per damaged tile; a damaged tile counts as not done."""
+        import zarr
+        g = zarr.open_group(self.path, mode="r")
+        try:
+            done = np.asarray(g["done"][:], bool)
+        except Exception as e:  # noqa: BLE001 - whatever the codec raises on a damaged chunk
+            return np.zeros(self._shape(), bool), [f"its done array is unreadable ({type(e).__name__}): every tile again"]
+        lead = (slice(None),) if len(self.branches) > 1 else ()
+        problems = []
+        for i, j, ys, xs in tiles:
+            where = (*lead, ys, xs)
+            if not done[where].all():
+                continue
+            why = next((f"{name} chunk {f.name} missing" for name in VARIABLES
+                        for f in self.chunk_files(name, ys, xs) if not f.is_file()), None)
+            if why is None:
+                try:
+                    data = {name: np.asarray(g[name][where]) for name in VARIABLES}
+                except Exception as e:  # noqa: BLE001 - a truncated chunk: blosc, zlib, ... errors
+                    why = f"a chunk is unreadable ({type(e).__name__})"
+                else:
+                    labelled = data["label"] != LABEL_CODES.index("divergent")
+                    if (data["label"] == 0).any():
+                        why = "a point marked done has no label"
+                    elif (labelled & ~np.isfinite(data["lambda1"])).any():
+                        periodic = (data["label"] == LABEL_CODES.index("periodic")) & (data["period"] > 0)
+                        why = ("a periodic point" if (periodic & ~np.isfinite(data["lambda1"])).any() else
+                               "a point that did not diverge") + " has no lambda1"
+            if why is not None:
+                done[where] = False
+                problems.append(f"tile {i},{j}: {why}")
+        return done, problems
+
+    def _shape(self) -> tuple:
+        return (len(self.branches),) * (len(self.branches) > 1) + (len(self.y[1]), len(self.x[1]))
 
     def load(self):
         """The store as an xarray Dataset held in memory."""
