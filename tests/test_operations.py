@@ -335,3 +335,18 @@ def test_a_periodic_point_without_lambda1_is_damage(map_store, tmp_path, capsys)
     g["lambda1"][:] = lam
     rc = cli.run(chaosmap.main, MAP + ["--verify", "--out", str(out)])
     assert rc == 1 and "a periodic point has no lambda1" in capsys.readouterr().out
+
+
+def test_from_a_recording_still_being_written_is_said_as_such(tmp_path, capsys):
+    """A recording gets its name only when complete (it is written to a hidden temporary file):
+    --from its name, or from that temporary file, says that a run is still writing it."""
+    from fullcar_mj import poincare
+    tmp = tmp_path / ".run.rrd.x1y2z3.tmp"
+    tmp.write_bytes(b"\x00" * 64)  # what a writer has so far
+    for given in (tmp_path / "run.rrd", tmp):
+        rc = cli.run(poincare.main, ["--from", str(given), "--out", str(tmp_path / "p")])
+        one_line(capsys, rc, "--from", "still being written")
+    tmp.unlink()
+    rc = cli.run(poincare.main, ["--from", str(tmp_path / "run.rrd"), "--out", str(tmp_path / "p")])
+    err = one_line(capsys, rc, "--from")
+    assert "still being written" not in err  # an absent recording is just absent

@@ -25,7 +25,9 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import glob
 import os
+import re
 import time
 from pathlib import Path
 
@@ -189,10 +191,29 @@ class Source:
                     steps_per_period=self.sampling.steps_per_period, source=self.description)
 
 
+#: the temporary file a recording is written to before it gets its name (output.replacing)
+_TEMPORARY = re.compile(r"^\.(?P<name>.+)\.[^.]+\.tmp$")
+
+
+def _being_written(path: Path) -> str:
+    """Why `path` is a recording still being written, or "": a run writes a recording to a hidden
+    temporary file beside its name and renames it when complete."""
+    m = _TEMPORARY.match(path.name)
+    if m and path.exists():
+        return (f"{path} is the temporary file of a recording still being written; when that run finishes "
+                f"it is {path.with_name(m['name'])}")
+    if not path.exists() and list(path.parent.glob(f".{glob.escape(path.name)}.*.tmp")):
+        return f"{path} is still being written (its temporary file is there): wait until that run has finished"
+    return ""
+
+
 def open_source(path) -> Source:
     """The recording at `path`, checked: ours, complete, with road, params, kinematics and
     sampling that agree with its data; else a one-line ParameterError naming --from."""
     path = Path(path)
+    writing = _being_written(path)
+    if writing:
+        raise ParameterError(FROM, str(path), WHAT, writing)
     try:
         rec = load_trajectory(path)
     except (FileNotFoundError, ValueError) as e:
