@@ -194,6 +194,7 @@ def main(argv: list[str] | None = None) -> int:
 
         try:
             run.run(scan.label_task, tasks(), finished)
+            cli.finish(bar, f"{int((orbit_period > 0).sum())} values stopped early on a stable orbit")
         except KeyboardInterrupt:
             print(f"kept the {int(done.sum())} finished of {n} values in {out / 'bifurcation.npz'}; continue with --resume")
             raise

@@ -117,6 +117,7 @@ def main(argv: list[str] | None = None) -> int:
         orbits.branches(params, road, args.param, start, args.stop, x0, period=args.period, steps=steps,
                         switch=args.switch, kinematics=args.kinematics, steps_per_period=spp, threads=threads,
                         model_path=args.model, progress=lambda b: (found.append(b), bar.update(1), save(False)))
+        cli.finish(bar, "no more period doublings to follow")
     finally:
         bar.close()
     if found and found[0].stop_reason == "start":

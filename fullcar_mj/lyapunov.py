@@ -95,6 +95,7 @@ def scan(args, argv, params, road, transient, duration, steps_per_period, thread
             bar = cli.progress(nt + n, f"lyapunov {args.param}", "period")
             try:
                 res = lambda1_many(ps, rs, progress=lambda k: bar.update(1), **task)
+                cli.finish(bar, "every value settled on a stable orbit early")
             finally:
                 bar.close()
         else:  # blocks of values on the cluster's workers (one thread each), put back in order

@@ -168,6 +168,8 @@ def main(argv: list[str] | None = None) -> int:
 
     total = transient + (points if section is None else max(10 * points, 1000))
     bar = cli.progress(total, "poincare", "periods")
+    if src is not None and section is None:  # from a recording the stroboscopic points are taken already
+        bar.update(total)
     try:
         kw = dict(points=points, transient=transient, kinematics=kinematics,
                   steps_per_period=steps_per_period, bar=bar)

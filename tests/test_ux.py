@@ -110,3 +110,17 @@ def test_python_api_exports():
         assert hasattr(fc, name) and name in fc.__all__, name
     f = fc.natural_frequencies(fc.Params())
     assert f.shape == (7,) and np.all(np.diff(f) >= 0) and f[0] > 0
+
+
+def test_a_bar_whose_work_stopped_early_ends_at_100_percent_saying_why(tmp_path):
+    """Values that settle on a stable orbit stop early (periodic window of Fig. 4 at 180-200 deg):
+    the bar ends at 100 % and says how many stopped, instead of ending short of its estimate."""
+    env = {k: v for k, v in os.environ.items() if k != "FULLCAR_NO_PROGRESS"}
+    log = tmp_path / "err.log"
+    with open(log, "w") as f:
+        r = subprocess.run([sys.executable, "-m", "fullcar_mj.bifurcate", "--values", "180,190,200",
+                            "--out", str(tmp_path / "b")], stderr=f, stdout=subprocess.PIPE, text=True,
+                           env=env, cwd=ROOT, timeout=300)
+    assert r.returncode == 0 and "3 stopped early" in r.stdout, r.stdout
+    last = log.read_text().replace("\r", "\n").strip().splitlines()[-1]
+    assert "100%" in last and "3 values stopped early on a stable orbit" in last, last

@@ -385,6 +385,15 @@ def progress(total: int, desc: str, unit: str) -> tqdm:
                 file=sys.stderr)
 
 
+def finish(bar: tqdm, why: str) -> None:
+    """End a bar at 100 % when the work came out smaller than its estimate (runs that stopped early,
+    fewer branches to follow), saying why in the bar instead of stopping short."""
+    if bar.total is not None and bar.n < bar.total:
+        bar.total = bar.n
+        bar.set_postfix_str(why, refresh=False)
+        bar.refresh()
+
+
 def job(main: Callable[[list[str] | None], int]) -> Callable[[list[str] | None], int]:
     """Decorate a job's main: the versions and git state of its outputs are taken when it starts
     (output.begin_run); the output folders it claims (output.claim) are released when it returns
