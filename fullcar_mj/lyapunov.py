@@ -26,12 +26,10 @@ import numpy as np
 from analysis.exponents import lyapunov, lyapunovspectrum
 
 from .engine import FD_EPS, period_map, simulate, tangent_map
-from .shell import cli, figures, output, recorded, runner
+from .shell import cli, figures, lyapunov_scan, output, recorded, runner
 from .reproduction import paper
-from .studies import scan as scans
-from .engine import settle
-from .studies.exponents import WOLF_EVERY, label_values, lambda1_many, wolf_per_coordinate
-from .model import COORDINATES, UNITS, ParameterError, timestep_for, unit_of
+from .studies.exponents import WOLF_EVERY, wolf_per_coordinate
+from .model import COORDINATES, UNITS, ParameterError, timestep_for
 
 DEFAULT_OUT = Path("results/lyapunov")
 
@@ -53,6 +51,8 @@ def build_parser() -> cli.ArgumentParser:
     cli.add_model_arguments(p, early_exit=True)
     runner.add_arguments(p, default=None)
     cli.option(p, "--out", cli.Text("a folder"), default=str(DEFAULT_OUT), help=f"output folder (default {DEFAULT_OUT})")
+    p.add_argument("--resume", action="store_true", help="with --param: continue an interrupted scan from the values "
+                   "it finished (kept in --out/lyapunov_<param>.partial.npz, same settings)")
     return p
 
 
@@ -64,84 +64,6 @@ def _counted(fn, bar):
     return wrapped
 
 
-def scan(args, argv, params, road, transient, duration, steps_per_period, threads, d0, segments, out):
-    """λ1 against the scanned parameter (Fig. 5)."""
-    values = cli.scan_values(args)
-    runs = cli.scan_runs(args.param, values, params, road)
-    ps, rs = [p for p, _ in runs], [r for _, r in runs]
-    f = np.array([r.f for r in rs])
-    nt = np.rint(transient * f).astype(int)
-    n = np.rint(duration * f).astype(int)
-    if np.any(n != n[0]) or np.any(nt != nt[0]):  # a scan over f: the lengths in periods are fixed
-        nt, n = nt[:1], n[:1]
-    nt, n = int(nt[0]), int(n[0])
-    if n < 2 * segments:
-        raise ParameterError("--duration", args.duration, f">= {2 * segments} forcing periods "
-                             f"({2 * segments / f.min():.4g} s) for {segments} segments")
-    keep = min(100, n)
-    # lambda1_many keeps one log per value and period, and the last `keep` states of each value
-    cli.check_budget("--duration/--values/--num", (duration, len(values)), memory=3 * 8 * len(values) * (n + 14 * keep),
-                     folder=out, force=args.force)
-    stem = f"lyapunov_{args.param}"
-    runner.check_scheduler(args.scheduler)
-    out = output.claim(out, (f"{stem}.npz", f"{stem}.png"))
-    t0 = time.perf_counter()
-    task = dict(transient=nt, periods=n, kinematics=args.kinematics, steps_per_period=steps_per_period,
-                threads=threads, d0=d0, n_segments=segments, keep=keep, early_exit=args.early_exit,
-                model_path=args.model)
-    with runner.Runner(args.scheduler, connect_timeout=args.connect_timeout) as run:
-        ran_on = runner.describe(run)
-        if run.in_process:  # one batch of all values, a bar per period
-            bar = cli.progress(nt + n, f"lyapunov {args.param}", "period")
-            try:
-                res = lambda1_many(ps, rs, progress=lambda k: bar.update(1), **task)
-                cli.finish(bar, "every value settled on a stable orbit early")
-            finally:
-                bar.close()
-        else:  # blocks of values on the cluster's workers (one thread each), put back in order
-            block = max(1, -(-len(ps) // (4 * run.parallelism)))
-            key = f"lyapunov-{output.fingerprint(dict(task, values=values, params=params.asdict(), road=road.asdict()))[:16]}"
-            tasks = [(f"{key}-{lo}", dict(task, params=ps[lo:lo + block], roads=rs[lo:lo + block], threads=1))
-                     for lo in range(0, len(ps), block)]
-            parts = {}
-            bar = cli.progress(len(ps), f"lyapunov {args.param}", "value")
-
-            def finished(k, r):
-                parts[k] = r
-                bar.update(len(r.lambda1))
-            try:
-                run.run(scans.lambda1_task, tasks, finished)
-            finally:
-                bar.close()
-            res = scans.concat_lambda1([parts[k] for k, _ in tasks])
-    labels, period = label_values(res.states, res.lambda1, res.stderr, ~res.ok)
-    spp = int(round(rs[0].period / timestep_for(ps[0], rs[0], steps_per_period)))
-    meta = output.metadata(command=output.command_line("fullcar_mj.lyapunov", argv), job="lyapunov-scan",
-                           param=args.param, values=values, transient_s=transient,
-                           duration_s=duration, transient_periods=nt, periods=n, n_segments=segments, d0=d0,
-                           method="Benettin two-trajectory through the MuJoCo period map, renormalised every period",
-                           initial_state="zero at t = 0", kinematics=args.kinematics, threads=threads,
-                           model=str(Path(args.model).resolve()),
-                           steps_per_period=spp, params=params.asdict(), road=road.asdict(),
-                           units={"lambda1": "1/s (nats/s)", "lambda1_bits": "bits/s",
-                                  args.param: unit_of(args.param)},
-                           wall_s=round(time.perf_counter() - t0, 3), early_exit=settle.metadata(args.early_exit),
-                           failed={float(v): r for v, r in zip(values, res.reason) if r}, **ran_on)
-    output.save_npz(out / f"{stem}.npz", meta, values=values, lambda1=res.lambda1, lambda1_err=res.stderr,
-                    lambda1_bits=res.lambda1_bits, lambda1_err_bits=res.stderr_bits, label=labels, period=period,
-                    diverged=~res.ok, strobe=res.states, param=np.array(args.param),
-                    stopped=np.where(res.settled_at > 0, res.settled_at, nt + n))
-    output.save_figure(figures.lyapunov_scan(values, res.lambda1, res.stderr, labels, res.states[:, :, 0],
-                                             args.param, meta, segments=res.segments), out / f"{stem}.png", meta)
-    for v, r in zip(values, res.reason):
-        if r:
-            print(f"warning: {args.param} = {v:g}: {r}")
-    counts = ", ".join(f"{k}: {int((labels == k).sum())}" for k in figures.LABEL_COLORS if (labels == k).any())
-    print(f"wrote {out / (stem + '.npz')} and {out / (stem + '.png')} ({len(values)} values, "
-          f"{time.perf_counter() - t0:.1f} s; {counts})")
-    return 0
-
-
 @cli.job
 def main(argv: list[str] | None = None) -> int:
     args, params, road, steps_per_period, threads = cli.parse_job(build_parser(), argv)
@@ -151,11 +73,14 @@ def main(argv: list[str] | None = None) -> int:
     if args.param is not None:
         if args.spectrum or args.wolf:
             raise ParameterError("--spectrum/--wolf", "with --param", "only at one parameter point (no --param)")
-        return scan(args, argv, params, road, transient, duration, steps_per_period, threads, d0, segments, args.out)
+        return lyapunov_scan.run_scan(args, argv, params, road, transient, duration, steps_per_period, threads, d0,
+                                      segments, args.out)
     if args.start is not None or args.stop is not None or args.num is not None or args.values is not None:
         raise ParameterError("--start/--stop/--num/--values", "without --param", "only with --param")
     if args.scheduler is not None:
         raise ParameterError("--scheduler", args.scheduler, "only with --param (one point runs in this process)")
+    if args.resume:
+        raise ParameterError("--resume", True, "only with --param (a scan keeps its finished values; one point does not)")
 
     nt, n = int(round(transient * road.f)), int(round(duration * road.f))
     if n < 2 * segments:

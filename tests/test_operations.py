@@ -350,3 +350,18 @@ def test_from_a_recording_still_being_written_is_said_as_such(tmp_path, capsys):
     rc = cli.run(poincare.main, ["--from", str(tmp_path / "run.rrd"), "--out", str(tmp_path / "p")])
     err = one_line(capsys, rc, "--from")
     assert "still being written" not in err  # an absent recording is just absent
+
+
+def test_sigterm_to_the_lyapunov_scan_keeps_its_blocks_and_resume_is_bit_identical(tmp_path):
+    args = ["--param", "alpha", "--start", "0", "--stop", "350", "--num", "36", "--transient", "10", "--duration",
+            "15", "--segments", "4", "--no-early-exit", "--threads", "1"]
+    ref, part = tmp_path / "ref", tmp_path / "part"
+    assert run_job("fullcar_mj.lyapunov", *args, "--out", str(ref)).returncode == 0
+    p = start_job("fullcar_mj.lyapunov", *args, "--out", str(part))
+    rc, out, err = terminate_when(p, lambda: (part / "lyapunov_alpha.partial.npz").exists())
+    assert rc == 143 and "terminated (SIGTERM)" in err and "Traceback" not in err, err
+    assert "continue with --resume" in out, out
+    r = run_job("fullcar_mj.lyapunov", *args, "--resume", "--out", str(part))
+    assert r.returncode == 0, r.stderr
+    same_npz(ref / "lyapunov_alpha.npz", part / "lyapunov_alpha.npz")
+    assert not (part / "lyapunov_alpha.partial.npz").exists()  # whole: nothing left to resume
