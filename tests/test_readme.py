@@ -9,6 +9,12 @@ ROOT = Path(__file__).resolve().parents[1]
 README = (ROOT / "README.md").read_text()
 
 
+def test_the_readme_is_a_short_users_document():
+    """At most 200 lines: what it is, the two commands, a paragraph per capability, the jobs, links;
+    measurement history lives in docs/benchmarks.md."""
+    assert len(README.splitlines()) <= 200
+
+
 def test_readme_starts_with_the_two_commands():
     first = re.search(r"```\n(.*?)```", README, re.S).group(1).split()
     assert first == ["make", "demo", "make", "test"]
