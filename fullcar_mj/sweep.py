@@ -21,7 +21,7 @@ import numpy as np
 from .engine.stepped_sine import (CHECKPOINT_FILE, DIRECTIONS, MIN_STROBE, PERIOD_RTOL, RECORD_BLOCK,
                                   REGION_MIN_STEPS, Checkpoint, StopSweep, SweepSettings, run_sweep)
 from .shell import cli, figures, output
-from .reproduction import paper, sweep_tables
+from .reproduction import paper, statuses, sweep_tables
 from .engine import settle
 from .model import COORDINATES, UNITS, ParameterError
 
@@ -200,7 +200,7 @@ def main(argv: list[str] | None = None) -> int:
     rows = sweep_tables.comparison_rows(result)
     col = {k: sweep_tables.COMPARISON_HEADER.index(k) for k in ("paper_hz", "status")}
     status = [r[col["status"]] for r in rows if r[col["paper_hz"]]]
-    counts = ", ".join(f"{status.count(k)} {k}" for k in dict.fromkeys(status))
+    counts = statuses.summary(status)  # the report's words (reproduction.statuses)
     extra = sum(1 for r in rows if not r[col["paper_hz"]])
     wall = wall_before + time.perf_counter() - wall0
     print(f"{len(sweep_tables.jump_rows(result))} jumps and {len(sweep_tables.region_rows(result))} regions found; "

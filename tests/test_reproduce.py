@@ -11,7 +11,7 @@ import pytest
 
 from fullcar_mj import reproduce, sweep
 from fullcar_mj.engine.stepped_sine import SweepResult
-from fullcar_mj.reproduction import claims, paper, stages
+from fullcar_mj.reproduction import claims, paper, stages, statuses, sweep_tables
 from fullcar_mj.reproduction.paper import WOLF_BITS as PAPER_WOLF_BITS
 from fullcar_mj.model import COORDINATES, MODEL_PATH, ParameterError
 
@@ -59,6 +59,7 @@ def test_every_claim_row_is_filled_from_computed_data(smoke):
         assert r["paper"] == f"{c['paper_hz']} Hz"
         if c["found_hz"]:
             assert r["ours"] == f"{c['found_hz']} Hz"
+        assert r["status"] == c["status"] in statuses.SWEEP_STATUSES, (r, c)  # one vocabulary, decided once
 
     # section 4 bands: recomputed here from the labels of the bifurcation run
     with np.load(smoke / "cache/fig4/bifurcation.npz") as z:
@@ -118,7 +119,21 @@ def test_report_has_every_figure_and_the_table(smoke):
     table = [ln for ln in text.splitlines() if ln.startswith("| Fig. ") or ln.startswith("| Sec. ")]
     assert len(table) == len(rows)
     assert "python -m fullcar_mj.reproduce --fidelity smoke" in text
+    assert statuses.legend() in text  # the status line is the one table's
     assert "docs/model.md" in text
+
+
+def test_the_status_table_names_the_margins_the_code_uses():
+    """reproduction.statuses defines each status once, for the report and the sweep: its margins
+    are the claims' and the sweep's constants, its counts read as the report's summary, and the
+    sweep's statuses are the report's plus extra."""
+    agrees = statuses.STATUSES["agrees"]
+    assert f"a jump within {sweep_tables.MATCH_TOL:g} Hz" in agrees
+    assert f"ends are within {sweep_tables.MATCH_TOL:g} Hz" in agrees
+    assert f"within {2 * claims.BAND_GAP_DEG:g} deg" in agrees and claims.ORBIT_MATCH_DEG == 2 * claims.BAND_GAP_DEG
+    assert list(statuses.STATUSES) == ["agrees", "close", "differs", "missing", "outside"] == list(statuses.VERBS)
+    assert statuses.summary(["close", "agrees", "agrees", "outside"]) == "2 agree, 1 close, 1 not computed"
+    assert set(statuses.SWEEP_STATUSES) - set(statuses.STATUSES) == {statuses.EXTRA}
 
 
 def test_stages_are_cached_by_their_inputs(smoke, capsys, monkeypatch):

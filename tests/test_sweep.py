@@ -10,7 +10,7 @@ import pytest
 from fullcar_mj import sweep
 from fullcar_mj.engine import stepped_sine
 from fullcar_mj.shell import cli
-from fullcar_mj.reproduction import paper
+from fullcar_mj.reproduction import paper, statuses
 from fullcar_mj.model import COORDINATES, Params, Road, public_from_qpos
 from fullcar_mj.reference import ode
 from interrupt import Interrupt
@@ -222,7 +222,11 @@ def test_cli_end_to_end_on_a_tiny_grid(tmp_path, capsys):
     with open(out / "comparison.csv") as f:
         rows = list(csv.DictReader(f))
     assert len([r for r in rows if r["paper_hz"]]) == len(paper.FEATURES)
-    assert {r["status"] for r in rows} <= {"match", "weak", "overlap", "missing", "outside", "extra"}
+    # the report's vocabulary (reproduction.statuses), and the summary line counts it in the report's words
+    assert {r["status"] for r in rows} <= {"agrees", "close", "missing", "outside", "extra"}
+    assert set(statuses.SWEEP_STATUSES) == {"agrees", "close", "missing", "outside", "extra"}
+    said = statuses.summary(r["status"] for r in rows if r["paper_hz"])
+    assert said and f"the paper's {len(paper.FEATURES)} features: {said};" in stdout
     png = (out / "sweep.png").read_bytes()
     assert png.startswith(b"\x89PNG") and b"fullcar_mj.sweep" in png
 

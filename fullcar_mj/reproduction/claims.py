@@ -1,8 +1,8 @@
 """The paper's quantitative claims against our outputs: one Claim per statement of sections 3-4.
 
 Every "ours" value is read from a stage's outputs (stages.py); the paper's values come from
-paper.py. Status: agrees, close, differs, missing (a paper feature not found), outside (not
-computed at this fidelity).
+paper.py. Status: one of statuses.STATUSES (agrees, close, differs, missing, outside), the
+vocabulary the sweep's comparison.csv uses too.
 """
 
 from __future__ import annotations
@@ -21,6 +21,7 @@ from analysis.periodicity import recurrence_period
 
 from ..model import COORDINATES
 from . import paper
+from .statuses import AGREES, CLOSE, OUTSIDE
 from .stages import npz_meta
 from .sweep_tables import MATCH_TOL
 
@@ -50,7 +51,7 @@ class Claim:
     ours: str
     difference: str
     reading: str
-    status: str  #: agrees, close, differs, missing (a paper feature not found), outside (not computed)
+    status: str  #: one of statuses.STATUSES: agrees, close, differs, missing, outside
 
     def row(self) -> list[str]:
         return list(dataclasses.astuple(self))
@@ -83,20 +84,19 @@ def sweep_claims(folder: Path) -> list[Claim]:
         note = r["paper_note"]
         claim = f"{c}, {_direction(d)}: {kind}" + ("" if note == kind else f" ({note})")
         paper_value = f"{r['paper_hz']} Hz"
-        if st in ("match", "weak"):
+        status = st  # the sweep's comparison decides it (sweep_tables.comparison_rows), in the same words
+        if kind == "jump" and st in (AGREES, CLOSE):
             ours, diff = f"{r['found_hz']} Hz", f"{float(r['delta_hz']):+.3f} Hz"
-            reading = (f"jump {r['found_detail']}" if st == "match" else
+            reading = (f"jump {r['found_detail']}" if st == AGREES else
                        f"a smaller step, {r['found_detail']}, below the 20 % jump threshold (found at 5 %)")
-            status = "agrees" if st == "match" else "close"
-        elif st == "overlap":
+        elif st in (AGREES, CLOSE):  # a region
             lo, hi = (float(x) for x in r["delta_hz"].split("/"))
             ours, diff = f"{r['found_hz']} Hz", f"{lo:+.3f} / {hi:+.3f} Hz (start / end)"
             reading = f"found {r['found_detail']}"
-            status = "agrees" if max(abs(lo), abs(hi)) <= MATCH_TOL else "close"
-        elif st == "outside":
+        elif st == OUTSIDE:
             ours = f"not swept (grid {s['fmin']:g}-{s['fmax']:g} Hz)"
-            diff, reading, status = "not computed", "outside this fidelity's frequency grid", "outside"
-        else:  # missing: the nearest feature of the same kind, direction and coordinate
+            diff, reading = "not computed", "outside this fidelity's frequency grid"
+        else:  # missing (statuses.MISSING): the nearest feature of the same kind, direction and coordinate
             target = float(r["paper_hz"].split("-")[0])
             if kind == "jump":
                 cand = [(abs(0.5 * (float(j["f_before"]) + float(j["f_after"])) - target),
@@ -112,7 +112,7 @@ def sweep_claims(folder: Path) -> list[Claim]:
                 diff = f"{dist:.3f} Hz to the nearest"
             else:
                 ours, diff = f"no {kind} of {c} in this direction", f"{len(jumps) + len(regions)} features elsewhere"
-            reading, status = f"not found (grid df = {s['df']:g} Hz, {s['dwell']:g} s per step)", "missing"
+            reading = f"not found (grid df = {s['df']:g} Hz, {s['dwell']:g} s per step)"
         out.append(Claim("Fig. 3", claim, paper_value, ours, diff, reading, status))
     return out
 

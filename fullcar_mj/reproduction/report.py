@@ -15,6 +15,7 @@ from ..shell import output
 from ..shell import figures
 from .claims import (BAND_GAP_DEG, CLAIM_HEADER, NONPERIODIC, bands, bifurcation_rows, claims_for,
                      describe_bifurcation, format_bands, read_csv)
+from . import statuses
 from .stages import FIDELITY_NOTES, REPORT_ORDER, ROOT, STAGES, npz_meta
 
 
@@ -33,7 +34,7 @@ def _our_figure_note(name: str, folder: Path) -> str:
     if name == "fig3":
         m = npz_meta(folder / "sweep.npz")
         s = m["settings"]
-        rows = [r for r in read_csv(folder / "comparison.csv") if r["status"] == "extra"]
+        rows = [r for r in read_csv(folder / "comparison.csv") if r["status"] == statuses.EXTRA]
         extra = "; ".join(f"{r['direction']} {r['coordinate']} {r['feature']} {r['found_hz']} Hz ({r['found_detail']})"
                           for r in rows[:8])
         return (f"{s['fmin']:g}-{s['fmax']:g} Hz, df = {s['df']:g} Hz, {s['dwell']:g} s per step, dt ~ {s['dt']:g} s, "
@@ -138,10 +139,8 @@ def write_report(out: Path, fidelity: str, records: dict, command: str, total_wa
         sections.append(f"### {st.title}\n\n![{name}]({png.name})\n\n{about}\n\n"
                         f"*Here:* {_our_figure_note(name, folder)}\n")
         stage_rows.append([name, f"`{rec['command']}`", f"{rec['wall_s']:.1f}", "cached" if rec["cached"] else "ran"])
-    counts = {k: sum(c.status == k for c in claims) for k in ("agrees", "close", "differs", "missing", "outside")}
-    verbs = {"agrees": "agree", "close": "close", "differs": "differ", "missing": "missing",
-             "outside": "not computed"}
-    summary = ", ".join(f"{v} {verbs[k]}" for k, v in counts.items() if v)
+    counts = {k: sum(c.status == k for c in claims) for k in statuses.STATUSES}
+    summary = statuses.summary(c.status for c in claims)
     meta = output.metadata(command=command, job="reproduce", fidelity=fidelity, fidelity_note=FIDELITY_NOTES[fidelity],
                        stages={k: dict(command=v["command"], wall_s=v["wall_s"], cached=v["cached"],
                                        fingerprint=v["fingerprint"]) for k, v in records.items()},
@@ -162,12 +161,7 @@ def write_report(out: Path, fidelity: str, records: dict, command: str, total_wa
         f"**Agreement:** {len(claims)} quantitative claims of the paper: {summary}."
         + (f" Stages not in this report: {', '.join(absent)}." if absent else ""),
         "",
-        "Status: *agrees*: a jump within 0.15 Hz, a region whose ends are within 0.15 Hz, an alpha band whose "
-        f"ends are within {2 * BAND_GAP_DEG:g} deg, a Wolf exponent inside the range of our estimates over "
-        "Wolf's reasonable settings; *close*: found, but weaker (a step between 5 % and 20 %) or farther, or a "
-        "Wolf exponent that only settings outside the reasonable set reach; *differs*: a value outside "
-        "those margins (for Wolf: outside every setting tried), or the opposite finding; *missing*: not "
-        "found; *outside*: not computed at this fidelity.",
+        statuses.legend(),
         "",
         "## Figures",
         "",

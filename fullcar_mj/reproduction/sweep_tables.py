@@ -9,6 +9,7 @@ from __future__ import annotations
 from ..engine.stepped_sine import DIRECTIONS, SweepResult
 from ..model import COORDINATES
 from . import paper
+from .statuses import AGREES, CLOSE, EXTRA, MISSING, OUTSIDE
 
 #: a paper feature and a found one match when they are this close [Hz]
 MATCH_TOL = 0.15
@@ -58,9 +59,12 @@ COMPARISON_HEADER = ["direction", "coordinate", "feature", "paper_hz", "paper_no
 
 def comparison_rows(res: SweepResult) -> list[list]:
     """The paper's features (paper.FEATURES) next to the ones found, then the found ones the paper
-    does not report. status: match (a jump within MATCH_TOL), weak (a jump there only with
-    rel_threshold = WEAK_REL_THRESHOLD instead of 0.2), overlap (a found region overlaps the
-    paper's, widened by MATCH_TOL), missing, outside (the grid does not cover it), extra (not in the paper)."""
+    does not report, with the report's statuses (statuses.STATUSES): agrees (a jump within MATCH_TOL,
+    or found regions overlapping the paper's, widened by MATCH_TOL, whose printed start and end
+    differences are both within MATCH_TOL), close (a jump there only with rel_threshold =
+    WEAK_REL_THRESHOLD instead of 0.2, or an overlapping region with an end farther away), missing
+    (the grid covers it, nothing found), outside (the grid does not cover it), extra (found, not in
+    the paper)."""
     rows = []
     used_j, used_r = set(), set()
     for d, c, kind, lo, hi, note in paper.FEATURES:
@@ -77,7 +81,7 @@ def comparison_rows(res: SweepResult) -> list[list]:
                 found = f"{j.f_mid:.4g}"
                 detail = "; ".join(f"{x.f_before:g}->{x.f_after:g} ({'up' if x.size > 0 else 'down'} "
                                    f"{_rel(x):+.0%})" for _, _, x in sorted(near, key=lambda x: x[2].f_mid))
-                rows.append([d, c, kind, paper_hz, note, found, detail, f"{j.f_mid - lo:+.3f}", "match"])
+                rows.append([d, c, kind, paper_hz, note, found, detail, f"{j.f_mid - lo:+.3f}", AGREES])
             else:
                 # a smaller jump (5 % < step < 20 % of the amplitude, still 5x its neighbours' steps)?
                 weak = [j for j in res.jumps(d, c, rel_threshold=WEAK_REL_THRESHOLD) if abs(j.f_mid - lo) <= MATCH_TOL]
@@ -85,9 +89,9 @@ def comparison_rows(res: SweepResult) -> list[list]:
                     j = min(weak, key=lambda j: abs(j.f_mid - lo))
                     rows.append([d, c, kind, paper_hz, note, f"{j.f_mid:.4g}",
                                  f"{j.f_before:g}->{j.f_after:g} ({'up' if j.size > 0 else 'down'} {_rel(j):+.0%})",
-                                 f"{j.f_mid - lo:+.3f}", "weak"])
+                                 f"{j.f_mid - lo:+.3f}", CLOSE])
                 else:
-                    rows.append([d, c, kind, paper_hz, note, "", "", "", "missing" if covered else "outside"])
+                    rows.append([d, c, kind, paper_hz, note, "", "", "", MISSING if covered else OUTSIDE])
         else:
             regs = _merged_regions(res, d, c)
             over = [(i, r) for i, r in enumerate(regs) if r[0] <= hi + MATCH_TOL and r[1] >= lo - MATCH_TOL]
@@ -96,20 +100,21 @@ def comparison_rows(res: SweepResult) -> list[list]:
                     used_r.add((d, c, i))
                 flo, fhi = min(r[0] for _, r in over), max(r[1] for _, r in over)
                 detail = "; ".join(f"{r[0]:g}-{r[1]:g} {r[2]}" for _, r in over)
-                rows.append([d, c, kind, paper_hz, note, f"{flo:g}-{fhi:g}", detail,
-                             f"{flo - lo:+.3f}/{fhi - hi:+.3f}", "overlap"])
+                delta = (f"{flo - lo:+.3f}", f"{fhi - hi:+.3f}")  # decided on the printed values
+                rows.append([d, c, kind, paper_hz, note, f"{flo:g}-{fhi:g}", detail, "/".join(delta),
+                             AGREES if max(abs(float(x)) for x in delta) <= MATCH_TOL else CLOSE])
             else:
-                rows.append([d, c, kind, paper_hz, note, "", "", "", "missing" if covered else "outside"])
+                rows.append([d, c, kind, paper_hz, note, "", "", "", MISSING if covered else OUTSIDE])
     for d in DIRECTIONS:
         for c in paper.FIG3_COORDINATES:
             for i, j in enumerate(res.jumps(d, c)):
                 if (d, c, i) not in used_j:
                     rows.append([d, c, "jump", "", "not in the paper", f"{j.f_mid:.4g}",
                                  f"{j.f_before:g}->{j.f_after:g} ({'up' if j.size > 0 else 'down'} {_rel(j):+.0%})",
-                                 "", "extra"])
+                                 "", EXTRA])
             for i, r in enumerate(_merged_regions(res, d, c)):
                 if (d, c, i) not in used_r:
-                    rows.append([d, c, "region", "", "not in the paper", f"{r[0]:g}-{r[1]:g}", r[2], "", "extra"])
+                    rows.append([d, c, "region", "", "not in the paper", f"{r[0]:g}-{r[1]:g}", r[2], "", EXTRA])
     return rows
 
 
