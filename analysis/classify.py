@@ -83,7 +83,10 @@ class Classification(Result):
         Period in forcing cycles for ``'periodic'`` (None if periodicity is
         inferred from ``lambda1 < 0`` only); None otherwise.
     evidence : str
-        Human-readable justification, including whether ``lambda1`` was used.
+        Human-readable justification on one line, including whether ``lambda1``
+        was used: its value and standard error in ``lambda_unit`` and what the
+        significance test (``|lambda1| <= max(2 stderr, lambda_tol)``: not
+        significantly nonzero) and the structure test decided.
     used_lambda : bool
         Whether ``lambda1`` entered the decision.
     lambda1, lambda1_err : float or None
@@ -183,6 +186,7 @@ def classify(
     tol: float = PERIOD_TOL,
     lambda_tol: float = 1e-3,
     scale: Optional[float] = None,
+    lambda_unit: str = "per unit time",
 ) -> Classification:
     """Label a settled forced response from its stroboscopic points.
 
@@ -207,6 +211,11 @@ def classify(
     scale : float, optional
         Attractor scale; default ``max(diagonal of the bounding box, RMS norm
         of the points)`` (the RMS norm gives a period-1 cluster a scale).
+    lambda_unit : str
+        The unit of ``lambda1``, ``lambda1_err`` and ``lambda_tol`` as the
+        ``evidence`` names it (the numbers are used as given): default
+        ``"per unit time"`` (the caller's unit of 1/time); the car's studies
+        pass ``"1/s"``.
 
     Returns
     -------
@@ -285,29 +294,32 @@ def classify(
     if lambda1 is not None:
         err = lambda1_err or 0.0
         band = max(2.0 * err, lambda_tol)
-        lam_txt = f"lambda1 = {_fmt(lambda1)} +- {_fmt(err)}"
+        u = lambda_unit
+        lam_txt = f"lambda1 = {_fmt(lambda1)} +- {_fmt(err)} {u} (+- 1 standard error)"
+        # the significance test: lambda1 counts as nonzero only beyond max(2 stderr, lambda_tol)
+        zero_txt = f"is not significantly nonzero: |lambda1| <= max(2 stderr, lambda_tol) = {_fmt(band)} {u}"
+        rule = f"chaotic needs lambda1 > {_fmt(band)} {u} or a stretching > {STRETCH_THRESHOLD} nats/cycle"
         if lambda1 > band:
             return Classification("chaotic", None,
-                                  f"{notper}; {lam_txt} > 0 beyond max(2 sigma, lambda_tol) = "
-                                  f"{_fmt(band)}; {struct_txt}", used_lambda=True, **extra)
+                                  f"{notper}; {lam_txt} > max(2 stderr, lambda_tol) = {_fmt(band)} {u}: "
+                                  f"significantly positive; {struct_txt}", used_lambda=True, **extra)
         if lambda1 < -band:
             return Classification("periodic", None,
-                                  f"{notper}, but {lam_txt} < 0 beyond {_fmt(band)}: a stable "
-                                  f"periodic orbit of period > {pmax} cycles or not yet settled; "
-                                  f"{struct_txt}", used_lambda=True, **extra)
+                                  f"{notper}, but {lam_txt} < -max(2 stderr, lambda_tol) = -{_fmt(band)} "
+                                  f"{u}: a stable periodic orbit of period > {pmax} cycles or not yet "
+                                  f"settled; {struct_txt}", used_lambda=True, **extra)
         # lambda1 consistent with zero
         if curve:
             return Classification("quasi-periodic", None,
-                                  f"{notper}; {lam_txt} consistent with 0 (|.| <= {_fmt(band)}); "
-                                  f"points on a curve without stretching: {struct_txt}",
-                                  used_lambda=True, **extra)
+                                  f"{notper}; {lam_txt} {zero_txt} ({rule}); points on a curve without "
+                                  f"stretching: {struct_txt}", used_lambda=True, **extra)
         if stretches:
             return Classification("chaotic", None,
-                                  f"{notper}; {lam_txt} consistent with 0, but the strobe shows "
-                                  f"exponential stretching ({struct_txt}): weakly chaotic -- a "
+                                  f"{notper}; {lam_txt} {zero_txt}, but the strobe shows exponential "
+                                  f"stretching ({struct_txt} > {STRETCH_THRESHOLD}): weakly chaotic -- a "
                                   "longer lambda1 run is advised", used_lambda=True, **extra)
         return Classification("quasi-periodic", None,
-                              f"{notper}; {lam_txt} consistent with 0 (|.| <= {_fmt(band)}); "
+                              f"{notper}; {lam_txt} {zero_txt} ({rule}); "
                               f"{struct_txt}" + ("" if not have_struct else
                                                  f"; D2 > {CURVE_MAX_D2}: possibly a "
                                                  "higher-dimensional torus or noisy data"),

@@ -107,6 +107,22 @@ def test_chaotic_logistic_and_henon():
     assert c.stretching == pytest.approx(0.42, abs=0.1)  # measured 0.45
 
 
+def test_evidence_names_the_unit_and_what_the_significance_test_decided():
+    """A positive lambda1 within 2 standard errors of 0 is labelled quasi-periodic on a curve: the
+    evidence says so on one line, with lambda1's unit and the rule a chaotic label needs."""
+    c = classify(circle_strobe(), lambda1=0.11, lambda1_err=0.06, lambda_unit="1/s")
+    assert c.label == "quasi-periodic"
+    assert "lambda1 = 0.11 +- 0.06 1/s (+- 1 standard error) is not significantly nonzero" in c.evidence
+    assert "|lambda1| <= max(2 stderr, lambda_tol) = 0.12 1/s" in c.evidence
+    assert "chaotic needs lambda1 > 0.12 1/s or a stretching > 0.1 nats/cycle" in c.evidence
+    assert "\n" not in c.evidence
+    # beyond the band: significantly positive, chaotic; the default unit is the caller's 1/time
+    c = classify(circle_strobe(), lambda1=0.13, lambda1_err=0.06)
+    assert c.label == "chaotic" and "> max(2 stderr, lambda_tol) = 0.12 per unit time: significantly positive" in c.evidence
+    c = classify(periodic_strobe(7), max_period=5, lambda1=-0.3, lambda1_err=0.01, lambda_unit="per cycle")
+    assert "lambda1 = -0.3 +- 0.01 per cycle" in c.evidence and "< -max(2 stderr, lambda_tol) = -0.02 per cycle" in c.evidence
+
+
 def test_lambda_near_zero_but_stretching_is_chaotic_not_quasi():
     # Henon points with a lambda1 "consistent with 0" (poorly converged):
     # the strobe shows stretching, so it must not be called quasi-periodic
