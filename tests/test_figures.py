@@ -1,7 +1,8 @@
 """The figures of shell.figures from small synthetic arrays: mathtext labels, the --set overrides
 in every title or parameter box, the Fig. 4 legend entry for unresolved periods, Fig. 3's legend
 without absent band kinds, Fig. 5's secondary axis in 1/s, Fig. 7's zoom, the Lyapunov plot's
-segments; and that each one renders (mathtext is parsed only when drawn)."""
+segments; the branch figure's key and cluster labels, the chaos map's axes at its outer cell edges;
+and that each one renders (mathtext is parsed only when drawn)."""
 
 import io
 from types import SimpleNamespace
@@ -226,13 +227,46 @@ def test_fig7_has_a_zoom_beside_the_whole_run(with_road):
 
 
 def test_branch_figure_labels_clusters_once_with_mathtext_and_overrides():
-    """The continuation figure: mathtext names, the --set overrides in the title, and bifurcations
-    closer than 1 % of the range drawn as one label with its count (no overprinted LP/PD marks)."""
+    """The continuation figure: mathtext names, the --set overrides in the title, bifurcations
+    closer than 1 % of the range drawn as one label with the number of each kind ('2 LP + PD', no
+    overprinted LP/PD marks, and the title says what such a label is), and a key that names each
+    branch period's colour and the stable/unstable line styles."""
     v = np.linspace(4.0, 6.0, 50)
-    pts = dict(values=v, x=np.zeros((50, 14)), stable=v < 5, branch=np.zeros(50, int), period=np.ones(50, int))
+    pts = dict(values=np.r_[v, v[25:]], x=np.zeros((75, 14)), stable=np.r_[v < 5, v[25:] > 5.5],
+               branch=np.r_[np.zeros(50, int), np.ones(25, int)], period=np.r_[np.ones(50, int), np.full(25, 2)])
     rows = [("fold", "f", "4.7972"), ("fold", "f", "4.7990"), ("period-doubling", "f", "4.8000"),
             ("neimark-sacker", "f", "5.4054")]
-    fig = _render(figures.branches(pts, np.full((50, 7), 0.1), rows, "f", _meta(OVERRIDE)))
+    fig = _render(figures.branches(pts, np.full((75, 7), 0.1), rows, "f", _meta(OVERRIDE)))
     top = [t.get_text() for t in fig.axes[0].texts]
-    assert top == ["LP×2 PD", "NS"]
+    assert top == ["2 LP + PD", "NS"]
+    assert not any("×" in t for t in _texts(fig))
+    assert "'3 LP': three folds within 1 % of the axis, labelled once" in fig._suptitle.get_text()
     assert _has_override(fig) and r"$\theta$" in fig.axes[1].get_ylabel() and "$f$" in fig.axes[1].get_xlabel()
+    # the key: each period's colour as drawn, the line styles, the bifurcation marks
+    leg = fig.axes[0].get_legend()
+    assert _legend(fig.axes[0]) == ["period-1 orbit", "period-2 orbit", "stable", "unstable", "bifurcation (label above)"]
+    handles = dict(zip(_legend(fig.axes[0]), leg.legend_handles))
+    drawn = {(ln.get_color(), ln.get_linestyle()) for ln in fig.axes[0].lines}
+    assert {(handles[f"period-{k} orbit"].get_color(), "-") for k in (1, 2)} <= drawn
+    assert {(handles[f"period-{k} orbit"].get_color(), "--") for k in (1, 2)} <= drawn
+    assert handles["period-1 orbit"].get_color() != handles["period-2 orbit"].get_color()
+    assert (handles["stable"].get_linestyle(), handles["unstable"].get_linestyle()) == ("-", "--")
+    assert fig.axes[1].get_legend() is None  # the key once (an overlay's points are named in each panel)
+
+
+@pytest.mark.parametrize("xs, ys, xlim, ylim", [
+    ([0.0, 58.0, 120.0], [3.2, 3.3], (-29.0, 151.0), (3.15, 3.35)),   # uneven x: outer cells as wide as their neighbour
+    ([0.0, 6.0, 12.0], [3.2], (-3.0, 15.0), (3.04, 3.36)),            # one f: a cell of 5 % either side
+])
+def test_chaos_map_axes_end_at_the_grid_outer_cell_edges(xs, ys, xlim, ylim):
+    """The chaos map's axes end where its outer cells end (not beyond the data), and a parameter
+    of one value is drawn as a cell of its own rather than a line of no width."""
+    n = (len(ys), len(xs))
+    meta = dict(road=Road(alpha=58.0, f=3.2).asdict(), periods=40, lyapunov_periods=30)
+    fig = _render(figures.chaosmap(("alpha", np.array(xs)), ("f", np.array(ys)), np.full(n, 0.1),
+                                   np.full(n, 2), np.zeros(n, int), meta, paper_lines=paper.figure_lines()))
+    for ax in fig.axes[:2]:  # lambda1 and the label map (then the colour bar)
+        assert ax.get_xlim() == pytest.approx(xlim) and ax.get_ylim() == pytest.approx(ylim)
+        mesh = ax.collections[0].get_coordinates()  # (ny + 1, nx + 1, 2): the cells' corners
+        assert mesh[..., 0].min() == pytest.approx(xlim[0]) and mesh[..., 0].max() == pytest.approx(xlim[1])
+        assert mesh[..., 1].min() == pytest.approx(ylim[0]) and mesh[..., 1].max() == pytest.approx(ylim[1])

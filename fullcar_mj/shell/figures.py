@@ -408,11 +408,16 @@ def read_overlay(path) -> dict:
                          "it has neither")
 
 
-def _special_marks(rows, ax, share: float = 0.01, stagger: float = 0.04) -> list[tuple[float, str, int]]:
+#: bifurcations closer than this share of the axis to their neighbour are labelled as one cluster
+SPECIAL_CLUSTER_SHARE = 0.01
+
+
+def _special_marks(rows, ax, share: float = SPECIAL_CLUSTER_SHARE, stagger: float = 0.04) -> list[tuple[float, str, int]]:
     """(value, label, level) of the bifurcation rows for the top edge of ax: the points closer than
-    `share` of the x range to their neighbour form one cluster, drawn once as e.g. 'LP×3 PD' at
-    its first value; clusters closer than `stagger` of the range alternate between levels 0 and 1,
-    so that labels never overprint."""
+    `share` of the x range to their neighbour form one cluster, drawn once at its first value with
+    the number of points of each kind, e.g. '3 LP + PD' (three folds and a period doubling within
+    1 % of the axis); clusters closer than `stagger` of the range alternate between levels 0 and
+    1, so that labels never overprint."""
     found = sorted((float(r[2]), KINDS[r[0]][0] if r[0] in KINDS else r[0]) for r in rows)
     if not found:
         return []
@@ -427,7 +432,7 @@ def _special_marks(rows, ax, share: float = 0.01, stagger: float = 0.04) -> list
     out, level, last = [], 0, -np.inf
     for cl in clusters:
         kinds = [k for _, k in cl]
-        label = " ".join(k + (f"×{kinds.count(k)}" if kinds.count(k) > 1 else "") for k in dict.fromkeys(kinds))
+        label = " + ".join((f"{kinds.count(k)} " if kinds.count(k) > 1 else "") + k for k in dict.fromkeys(kinds))
         level = 1 - level if cl[0][0] - last < stagger * (hi - lo) else 0
         last = cl[0][0]
         out.append((cl[0][0], label, level))
@@ -436,7 +441,8 @@ def _special_marks(rows, ax, share: float = 0.01, stagger: float = 0.04) -> list
 
 def branches(pts: dict, amp, rows, param: str, meta: dict, overlay: dict | None = None) -> Figure:
     """Continued branches: max|x| over the orbit (or, over a Fig. 4 overlay, the orbit's strobe
-    point) of z_s and theta against the parameter; stable solid, unstable dashed; LP/PD/NS marks."""
+    point) of z_s and theta against the parameter; stable solid, unstable dashed, colour by period
+    (all in the legend); LP/PD/NS marks."""
     coords = ("z_s", "theta")
     strobe_y = overlay is not None and overlay["kind"] == "bifurcation"
     fig = Figure(figsize=(10, 7.5), layout="constrained")
@@ -451,26 +457,44 @@ def branches(pts: dict, amp, rows, param: str, meta: dict, overlay: dict | None 
             ax.plot(np.repeat(ov["values"], ov["q"].shape[1]), ov["q"][:, :, j].ravel(), ",", color="0.6",
                     label="strobe points from rest")
         y = pts["x"][:, j] if strobe_y else amp[:, j]
+        periods = set()
         for b in np.unique(pts["branch"]):
             sel = np.flatnonzero(pts["branch"] == b)
             v, yy, st = pts["values"][sel], y[sel], pts["stable"][sel]
             cuts = np.flatnonzero(np.diff(st.astype(int))) + 1
+            periods.add(int(pts["period"][sel[0]]))
             for lo, hi in zip(np.r_[0, cuts], np.r_[cuts, len(sel)]):
                 hi2 = min(hi + 1, len(sel))  # join the pieces
                 ax.plot(v[lo:hi2], yy[lo:hi2], "-" if st[lo] else "--", lw=1.2,
-                        color=f"C{int(pts['period'][sel[0]]).bit_length() - 1}")
+                        color=_period_colour(pts["period"][sel[0]]))
         for value, text, level in _special_marks(rows, ax):
             ax.axvline(value, color="tab:red", lw=0.6, ls=":")
             ax.text(value, 1.0 + 0.055 * level, text, transform=ax.get_xaxis_transform(), ha="center",
                     va="bottom", fontsize=8, color="tab:red")
         ax.set_ylabel(f"{tex(c)} at $t = kT$ [{UNITS[c]}]" if strobe_y else f"max|{tex(c)}| over the orbit [{UNITS[c]}]")
-        if overlay is not None:
-            ax.legend(loc="upper right", fontsize=8, markerscale=3)
+        # the key: the overlay's points, a colour per branch period, the line styles, the marks
+        by_colour: dict = {}  # periods that share a colour share an entry ("period-2/3 orbit")
+        for k in sorted(periods):
+            by_colour.setdefault(_period_colour(k), []).append(str(k))
+        key = [Line2D([], [], color=col, lw=1.2, label=f"period-{'/'.join(ks)} orbit") for col, ks in by_colour.items()]
+        key += [Line2D([], [], color="k", lw=1.2, ls="-", label="stable"),
+                Line2D([], [], color="k", lw=1.2, ls="--", label="unstable")]
+        if rows:
+            key.append(Line2D([], [], color="tab:red", lw=0.6, ls=":", label="bifurcation (label above)"))
+        if ax is axes[0] or overlay is not None:  # the key once, the overlay's points in each panel
+            ax.legend(handles=ax.get_legend_handles_labels()[0] + (key if ax is axes[0] else []),
+                      loc="upper right", fontsize=8, markerscale=3)
     axes[-1].set_xlabel(axis_label(param))
     fig.suptitle(f"Periodic orbits continued in {tex(param)} ({_road(meta['road'], skip=(param,))})"
-                 f"{_title_vehicle(meta.get('params'))}\nstable solid, unstable dashed; colour: period 1, 2, 4, ...; "
-                 "LP fold, PD period doubling, NS Neimark-Sacker; LP×5: five within 1 % of the range", fontsize=10)
+                 f"{_title_vehicle(meta.get('params'))}\nLP fold, PD period doubling, NS Neimark-Sacker; "
+                 f"'3 LP': three folds within {100 * SPECIAL_CLUSTER_SHARE:g} % of the axis, labelled once at the "
+                 "first", fontsize=10)
     return fig
+
+
+def _period_colour(period) -> str:
+    """The colour of a period-k branch: C0 for period 1, C1 for 2 and 3, C2 for 4 to 7, ..."""
+    return f"C{int(period).bit_length() - 1}"
 
 
 def wolf_study(car_bits, car_ok, car_reasonable, coords, paper_bits, lambda1_bits, lorenz_nats, lorenz_ok,
@@ -521,6 +545,22 @@ def wolf_study(car_bits, car_ok, car_reasonable, coords, paper_bits, lambda1_bit
     return fig
 
 
+#: a parameter given one value is drawn as a cell this share of |value| to either side (0.5 at 0)
+SINGLE_CELL_HALF_WIDTH = 0.05
+
+
+def cell_edges(values) -> np.ndarray:
+    """The edges of the cells centred on values (n + 1), as pcolormesh's shading="nearest" places
+    them: midway between neighbours, the outer cells as wide as their neighbour; one value gets a
+    cell SINGLE_CELL_HALF_WIDTH x |value| to either side (0.5 at 0), where "nearest" gives it none."""
+    v = np.asarray(values, float)
+    if v.size == 1:
+        half = SINGLE_CELL_HALF_WIDTH * abs(float(v[0])) or 0.5
+        return np.array([v[0] - half, v[0] + half])
+    d = np.diff(v) * 0.5
+    return np.concatenate([v[:1] - d[:1], v[:-1] + d, v[-1:] + d[-1:]])
+
+
 def chaosmap(x, y, lambda1, label, period, meta: dict, branches=("none",), paper_lines=()) -> Figure:
     """A 2-D chaos map (python -m fullcar_mj.chaosmap): per branch (nb), lambda1 (nb, ny, nx) with a
     diverging colour map centred on 0, and the label/period map (label codes of studies.scan.LABEL_CODES,
@@ -561,13 +601,17 @@ def chaosmap(x, y, lambda1, label, period, meta: dict, branches=("none",), paper
                 (ax.axhline if axis == "x" else ax.axvline)(v, color="k", ls="--" if name == "Fig. 4" else ":",
                                                             lw=1.4, label=text)
 
+    # the axes end at the grid's outer cell edges; a parameter of one value gets a cell of its own
+    # (shading="nearest" would draw it with no width), so then every cell is given by its edges
+    xe, ye = cell_edges(xs), cell_edges(ys)
+    mesh = (xs, ys, "nearest") if len(xs) > 1 and len(ys) > 1 else (xe, ye, "flat")
     for b in range(nb):
         a1, a2 = axes[b]
-        m = a1.pcolormesh(xs, ys, lam[b], cmap=colormaps["RdBu_r"].with_extremes(bad="0.8"), norm=norm,
-                          shading="nearest", rasterized=True)
+        m = a1.pcolormesh(mesh[0], mesh[1], lam[b], cmap=colormaps["RdBu_r"].with_extremes(bad="0.8"), norm=norm,
+                          shading=mesh[2], rasterized=True)
         fig.colorbar(m, ax=a1, label="lambda1 [1/s]  (grey: not computed or diverged)")
-        a2.pcolormesh(xs, ys, cat[b], cmap=cmap, norm=BoundaryNorm(np.arange(len(names) + 1) - 0.5, len(names)),
-                      shading="nearest", rasterized=True)
+        a2.pcolormesh(mesh[0], mesh[1], cat[b], cmap=cmap, norm=BoundaryNorm(np.arange(len(names) + 1) - 0.5, len(names)),
+                      shading=mesh[2], rasterized=True)
         handles = [Patch(facecolor=c, edgecolor="0.5", label=f"{n} ({int((cat[b] == i).sum())})")
                    for i, (n, c) in enumerate(zip(names, colours)) if (cat[b] == i).any()]
         for ax, title in ((a1, "largest Lyapunov exponent"), (a2, "label and period")):
@@ -576,6 +620,8 @@ def chaosmap(x, y, lambda1, label, period, meta: dict, branches=("none",), paper
             ax.set_ylabel(f"{yname} [{unit_of(yname)}]")
             branch = "" if branches[b] == "none" else f" ({branches[b]})"
             ax.set_title(f"({'ab'[ax is a2]}{b + 1 if nb > 1 else ''}) {title}{branch}", loc="left", fontsize=10)
+            ax.set_xlim(xe[0], xe[-1])
+            ax.set_ylim(ye[0], ye[-1])
         a2.legend(handles=handles + a2.get_legend_handles_labels()[0], fontsize=7, loc="upper left",
                   bbox_to_anchor=(1.01, 1.0), frameon=False)
         if a1.get_legend_handles_labels()[0]:
