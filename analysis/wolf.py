@@ -25,6 +25,7 @@ its number kept but not claimed. ``surrogates=0`` skips the test: ``deterministi
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 from typing import Optional
@@ -35,6 +36,7 @@ from scipy.spatial import cKDTree
 from .embedding import delay_embed
 from .exponents import BITS_PER_NAT, UNITS, to_bits
 from .surrogates import MIN_SURROGATES, SIGNIFICANCE, DeterminismTest, determinism
+from .results import Result
 from .validate import ParameterError, integer, number, positive_finite
 
 __all__ = ["WolfResult", "wolf"]
@@ -44,7 +46,7 @@ N_SEGMENTS = 10
 
 
 @dataclass(frozen=True)
-class WolfResult:
+class WolfResult(Result):
     """Result of :func:`wolf` (Wolf et al. 1985 fixed-evolution-time method).
 
     Attributes
@@ -98,12 +100,11 @@ class WolfResult:
     attractor_scale: float
     dt: float
     determinism: DeterminismTest
-    units: str = UNITS
-    reason: str = ""
+    units: str = dataclasses.field(default=UNITS, kw_only=True)
 
     @property
     def ok(self) -> bool:
-        return self.reason == "" and bool(np.isfinite(self.lambda1))
+        return super().ok and bool(np.isfinite(self.lambda1))
 
     @property
     def lambda1_bits(self) -> float:
