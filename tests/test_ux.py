@@ -122,5 +122,8 @@ def test_a_bar_whose_work_stopped_early_ends_at_100_percent_saying_why(tmp_path)
                             "--out", str(tmp_path / "b")], stderr=f, stdout=subprocess.PIPE, text=True,
                            env=env, cwd=ROOT, timeout=300)
     assert r.returncode == 0 and "3 stopped early" in r.stdout, r.stdout
-    last = log.read_text().replace("\r", "\n").strip().splitlines()[-1]
-    assert "100%" in last and "3 values stopped early on a stable orbit" in last, last
+    lines = log.read_text().splitlines()
+    assert "\r" not in log.read_text() and lines, lines  # a log gets lines, not a bar redrawn in place
+    assert "100%" in lines[-1] and "3 values stopped early on a stable orbit" in lines[-1], lines
+    counts = [ln.split("[")[0] for ln in lines]
+    assert len(counts) == len(set(counts)), lines  # each state once: the final one not again on closing

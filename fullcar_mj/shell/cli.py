@@ -375,14 +375,33 @@ def check_budget(options: str, given, *, memory: float = 0.0, disk: float = 0.0,
                              f"need about {_gb(disk)})", "ask for less, or pass --force")
 
 
+class _LogLines:
+    """A bar's updates as lines of a log (stderr a file or a pipe): each state on a line of its own
+    instead of carriage returns, and a state whose count was just written dropped (tqdm writes the
+    final state again when the bar closes)."""
+
+    def __init__(self, stream):
+        self.stream, self.last = stream, None
+
+    def write(self, text: str) -> None:
+        text = text.replace("\r", "").rstrip("\n")
+        key = text.split("[")[0]  # description, percentage and count; rates and times change every time
+        if text.strip() and key != self.last:
+            self.last = key
+            self.stream.write(text + "\n")
+
+    def flush(self) -> None:
+        self.stream.flush()
+
+
 def progress(total: int, desc: str, unit: str) -> tqdm:
     """A progress bar on stderr: redrawn in place on a terminal; when stderr is a file or a pipe,
-    a line every 30 s or so (no bar at all with FULLCAR_NO_PROGRESS=1)."""
+    a line every 30 s or so, each state once (no bar at all with FULLCAR_NO_PROGRESS=1)."""
     tty = sys.stderr.isatty()
     return tqdm(total=total, desc=desc, unit=unit, unit_scale=True, dynamic_ncols=tty,
                 mininterval=0.1 if tty else 30.0, maxinterval=0.1 if tty else 60.0,
                 ascii=None if tty else True, disable=os.environ.get("FULLCAR_NO_PROGRESS") == "1",
-                file=sys.stderr)
+                file=sys.stderr if tty else _LogLines(sys.stderr))
 
 
 def finish(bar: tqdm, why: str) -> None:
