@@ -8,7 +8,7 @@ in-process mujoco.batch, and 2 workers against 1, measured in one run and printe
    single big bifurcate --lyapunov would do);
 2. the map's tiles (studies.scan.map_tile, tiles of --tile-points points, one thread each) through
    shell.runner on a LocalCluster of 2 worker processes, each finished tile written to a map.zarr
-   (studies.scan.MapStore) as the job does; the cluster's start (and each worker's first, tiny run,
+   (shell.maps.MapStore) as the job does; the cluster's start (and each worker's first, tiny run,
    which loads the model, the callback and scipy: once per process) is timed apart;
 3. the same on a LocalCluster of 1 worker.
 Targets (issue): cluster overhead <= 10 % (2 / 1 >= 0.9 in points per second), 2 workers >= 1.7 x 1.
@@ -32,8 +32,9 @@ import record  # noqa: E402  (first: the run's steal measurement starts here)
 import numpy as np  # noqa: E402
 
 import fullcar_mj as fc  # noqa: E402
-from fullcar_mj.shell import runner
-from fullcar_mj.studies import scan
+from fullcar_mj.model import with_value  # noqa: E402
+from fullcar_mj.shell import maps, runner  # noqa: E402
+from fullcar_mj.studies import scan  # noqa: E402
 
 
 def _cpu(pids) -> float:
@@ -57,7 +58,7 @@ def cluster_run(workers: int, tasks, grid, shape, path) -> tuple[float, float, f
         pids = list(run.client.run(os.getpid).values())
         cpu0 = _cpu(pids)
         (xname, xs), (yname, ys) = grid
-        store = scan.MapStore(path, grid[0], grid[1], ("none",), shape)
+        store = maps.MapStore(path, grid[0], grid[1], ("none",), shape)
         store.create({"benchmark": True})
         results = {}
 
@@ -95,7 +96,7 @@ def main() -> int:
 
     warm()
     t, c = time.perf_counter(), time.process_time()
-    runs = [scan.with_value(*scan.with_value(p, r, "f", y), "alpha", x) for y in ys for x in xs]
+    runs = [with_value(*with_value(p, r, "f", y), "alpha", x) for y in ys for x in xs]
     ref = scan.label_runs(runs, s)
     wall_batch, cpu_batch = time.perf_counter() - t, time.process_time() - c
     print(f"1. in process, one batch of {n} points on {args.threads} threads: {wall_batch:.1f} s "

@@ -87,7 +87,7 @@ def test_neimark_sacker_point_and_the_stability_flags_against_runs_started_on_th
 
 
 def test_amplitudes_are_the_max_of_a_simulated_turn(branch):
-    """studies.orbits.amplitudes (one batch over orbit turns) against the maximum |q| of the stable
+    """engine.orbit_amplitudes (one batch over orbit turns) against the maximum |q| of the stable
     alpha = 180 orbit found from a run from rest, every RK4 step (tol 1e-8 m or rad)."""
     amp = orbit_amplitudes(Params(), ROAD, "alpha", branch.values[:1], branch.x[:1], [1])
     tr = simulate(Params(), ROAD, periods=400)
