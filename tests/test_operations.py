@@ -201,6 +201,7 @@ def same_npz(a, b, skip=("meta",)):
                 assert np.array_equal(x[k], y[k], equal_nan=x[k].dtype.kind == "f"), k
 
 
+@pytest.mark.slow  # three runs each; the default suite terminates bifurcate and replay
 def test_sigterm_to_bifurcate_keeps_the_finished_blocks_and_resume_is_bit_identical(tmp_path):
     import numpy as np
     args = ["--param", "alpha", "--start", "0", "--stop", "350", "--num", "40", "--periods", "160", "--keep", "8",
@@ -222,6 +223,7 @@ def test_sigterm_to_bifurcate_keeps_the_finished_blocks_and_resume_is_bit_identi
     assert other.returncode == 2 and b"--resume" in other.stderr and b"periods" in other.stderr, other.stderr
 
 
+@pytest.mark.slow  # three runs each; the default suite terminates bifurcate and replay
 def test_sigterm_to_a_sweep_keeps_what_the_time_checkpoint_saved_and_resume_is_bit_identical(tmp_path):
     args = ["--fmin", "3.0", "--fmax", "3.6", "--df", "0.03", "--dwell", "8", "--no-early-exit", "--threads", "1"]
     ref, part = tmp_path / "ref", tmp_path / "part"
@@ -235,6 +237,22 @@ def test_sigterm_to_a_sweep_keeps_what_the_time_checkpoint_saved_and_resume_is_b
     same_npz(ref / "sweep.npz", part / "sweep.npz")
 
 
+def test_sigterm_to_bifurcate_ends_it_in_one_line_keeping_the_finished_blocks(tmp_path):
+    """The default suite's SIGTERM check (the slow suite also resumes and compares bit for bit):
+    exit 143 in one line, the finished blocks in bifurcation.npz marked done, no hidden file, no lock."""
+    import numpy as np
+    part = tmp_path / "part"
+    p = start_job("fullcar_mj.bifurcate", "--param", "alpha", "--start", "0", "--stop", "350", "--num", "40",
+                  "--periods", "160", "--keep", "8", "--no-early-exit", "--threads", "1", "--out", str(part))
+    rc, out, err = terminate_when(p, lambda: (part / "bifurcation.npz").exists())
+    assert rc == 143 and "terminated (SIGTERM)" in err and err.count("\n") == 1 and "Traceback" not in err, err
+    assert "kept the" in out and "--resume" in out, out
+    with np.load(part / "bifurcation.npz") as z:
+        done, q = z["done"], z["q"]
+    assert 0 < done.sum() < 40 and np.isfinite(q[done]).all() and np.isnan(q[~done]).all()
+    assert hidden(part) == [] and not (part / ".fullcar-mj.lock").exists()
+
+
 def test_sigterm_to_replay_leaves_no_temporary_recording(tmp_path):
     rrd = tmp_path / "long.rrd"
     p = start_job("fullcar_mj.replay", "--duration", "3000", "--rrd", str(rrd))
@@ -243,6 +261,7 @@ def test_sigterm_to_replay_leaves_no_temporary_recording(tmp_path):
     assert list(tmp_path.iterdir()) == []  # neither the recording nor its hidden temporary file
 
 
+@pytest.mark.slow  # three runs each; the default suite terminates bifurcate and replay
 def test_sigterm_to_chaosmap_keeps_its_tiles_and_resume_is_bit_identical(tmp_path):
     import zarr
     args = ["--x", "alpha=0:350:6", "--y", "f=3.1,3.2,3.3", "--periods", "100", "--keep", "8",
@@ -352,6 +371,7 @@ def test_from_a_recording_still_being_written_is_said_as_such(tmp_path, capsys):
     assert "still being written" not in err  # an absent recording is just absent
 
 
+@pytest.mark.slow  # three runs each; the default suite terminates bifurcate and replay
 def test_sigterm_to_the_lyapunov_scan_keeps_its_blocks_and_resume_is_bit_identical(tmp_path):
     args = ["--param", "alpha", "--start", "0", "--stop", "350", "--num", "36", "--transient", "10", "--duration",
             "15", "--segments", "4", "--no-early-exit", "--threads", "1"]
