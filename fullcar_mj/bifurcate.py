@@ -71,18 +71,6 @@ def follow_order(values: np.ndarray, follow: str) -> tuple[np.ndarray, np.ndarra
     return np.concatenate(parts), np.concatenate([np.full(len(v), b) for v, b in zip(parts, sign)])
 
 
-def blocks(done: np.ndarray, block: int, chained: bool) -> list[tuple[int, int]]:
-    """(lo, hi) of the blocks still to run: the values not done, in runs of at most `block` (a
-    followed scan goes on in order from its first value not done)."""
-    todo = np.flatnonzero(~done)
-    if chained:
-        todo = np.arange(todo[0], len(done)) if todo.size else todo
-    out = []
-    for run in np.split(todo, np.flatnonzero(np.diff(todo) > 1) + 1) if todo.size else []:
-        out += [(int(run[i]), int(run[min(i + block, len(run)) - 1]) + 1) for i in range(0, len(run), block)]
-    return out
-
-
 @cli.job
 def main(argv: list[str] | None = None) -> int:
     args, params, road, steps_per_period, threads = cli.parse_job(build_parser(), argv)
@@ -155,7 +143,7 @@ def main(argv: list[str] | None = None) -> int:
         block = (max(16, math.ceil(n / 4)) if run.in_process else
                  n if chained else max(1, math.ceil(n / (4 * run.parallelism))))
         fp = output.fingerprint(dict(base_meta, s=dataclasses.asdict(s)))[:16]
-        bounds = {f"bifurcate-{fp}-{lo}": (lo, hi) for lo, hi in blocks(done, block, chained)}
+        bounds = {f"bifurcate-{fp}-{lo}": (lo, hi) for lo, hi in scan.blocks(done, block, chained)}
         unit = s.cost(block if chained else 1)
         bar = cli.progress(len(bounds) * unit if run.in_process else n, f"bifurcate {args.param}", "period" if
                            run.in_process else "value")

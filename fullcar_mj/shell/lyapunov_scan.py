@@ -27,15 +27,6 @@ ARRAYS = ("lambda1", "stderr", "segments", "failed_at", "states", "dt", "settled
 SCALARS = ("n", "d0", "renorm_every", "n_segments", "transient")
 
 
-def blocks(done: np.ndarray, block: int) -> list[tuple[int, int]]:
-    """(lo, hi) of the runs of values not done, at most `block` values each."""
-    todo = np.flatnonzero(~done)
-    out = []
-    for part in np.split(todo, np.flatnonzero(np.diff(todo) > 1) + 1) if todo.size else []:
-        out += [(int(part[i]), int(part[min(i + block, len(part)) - 1]) + 1) for i in range(0, len(part), block)]
-    return out
-
-
 def run_scan(args, argv, params, road, transient, duration, steps_per_period, threads, d0, segments, out) -> int:
     """λ1 against the scanned parameter (Fig. 5): lyapunov_<param>.npz and .png in `out`."""
     values = cli.scan_values(args)
@@ -92,7 +83,7 @@ def run_scan(args, argv, params, road, transient, duration, steps_per_period, th
         # blocks per worker thread
         block = max(16, math.ceil(m / 4)) if run.in_process else max(1, math.ceil(m / (4 * run.parallelism)))
         key = f"lyapunov-{output.fingerprint(settings)[:16]}"
-        todo = {f"{key}-{lo}": (lo, hi) for lo, hi in blocks(done, block)}
+        todo = {f"{key}-{lo}": (lo, hi) for lo, hi in scans.blocks(done, block)}
         in_process = run.in_process
         bar = cli.progress(len(todo) * (nt + n) if in_process else int((~done).sum()), f"lyapunov {args.param}",
                            "period" if in_process else "value")

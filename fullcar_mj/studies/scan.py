@@ -208,3 +208,15 @@ def tiles(ny: int, nx: int, shape: tuple[int, int]) -> list[tuple[int, int, slic
     return [(i, j, slice(i * ty, min(ny, (i + 1) * ty)), slice(j * tx, min(nx, (j + 1) * tx)))
             for i in range(math.ceil(ny / ty)) for j in range(math.ceil(nx / tx))]
 
+
+def blocks(done: np.ndarray, block: int, chained: bool = False) -> list[tuple[int, int]]:
+    """(lo, hi) of the blocks of a 1-D scan still to run: the values not done, in runs of at most
+    `block` (a followed scan, chained, goes on in order from its first value not done); with
+    nothing done, the blocks of the whole scan."""
+    todo = np.flatnonzero(~done)
+    if chained:
+        todo = np.arange(todo[0], len(done)) if todo.size else todo
+    out = []
+    for run in np.split(todo, np.flatnonzero(np.diff(todo) > 1) + 1) if todo.size else []:
+        out += [(int(run[i]), int(run[min(i + block, len(run)) - 1]) + 1) for i in range(0, len(run), block)]
+    return out
