@@ -90,7 +90,7 @@ def _finish_refined(args, got, out: Path, meta: dict, wall: float, overlays=()) 
     known = int(got.state.known.sum())
     got.store.update_attrs(complete=True, points_computed=known, points_filled=got.state.known.size - known,
                            rounds=len(got.state.rounds), points_computed_last_run=got.computed_now,
-                           wall_s_last_run=round(wall, 3))
+                           wall_s_last_run=round(wall, 3), rounds_last_run=got.cost)
     fig = refined_figures.chaosmap_refined(
         (xname, xs), (yname, ys), d["lambda1"], d["label"], d["period"], meta, state=got.state, branches=branches,
         paper_lines=paper.figure_lines(), show_computed=args.show_computed)
@@ -101,6 +101,10 @@ def _finish_refined(args, got, out: Path, meta: dict, wall: float, overlays=()) 
                                    branches=branches, computed=d["computed"])
     print(f"wrote {got.store.path} and {out / FIGURE} ({len(branches) * len(xs) * len(ys)} points of the finest grid "
           f"{len(xs)} x {len(ys)}, refined {args.refine} times: {got.counts}; {wall:.1f} s; {_counts(d['label'].ravel())})")
+    cpu = [c["cpu_s"] for c in got.cost]
+    if cpu and cpu[0] > 0:
+        print(f"cost (CPU s of the tasks) per round: {', '.join(f'{c:.0f}' for c in cpu)}; "
+              f"{sum(cpu) / cpu[0]:.2f} x round 0 (the given grid)")
     return 0
 
 

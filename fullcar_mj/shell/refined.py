@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import dataclasses
 import shutil
+import time
 
 import numpy as np
 
@@ -106,6 +107,8 @@ class RefinedRun:
         self.known = np.zeros(shape, bool)  # known to the rounds so far (the replay's, not the store's)
         self.computed_now = 0
         self.interrupted_points = 0
+        #: per round of this run: points computed, wall seconds, CPU seconds of its tasks
+        self.cost = []
 
     def load(self, computed: np.ndarray) -> None:
         """Take the points computed in the store (`computed`: (nb, nyf, nxf) after verify) as done."""
@@ -154,12 +157,14 @@ class RefinedRun:
     def _finished(self, runs, result) -> None:
         for j, (b, a, c) in enumerate(runs):
             for name, value in result.items():
-                if name in ("end_q", "end_qdot"):
+                if name in ("end_q", "end_qdot", "cpu_s"):
                     continue
                 self.data[name][b, a, c] = value[j]
             if "end_state" in self.data:
                 self.data["end_state"][b, a, c] = np.concatenate([result["end_q"][j], result["end_qdot"][j]])
         pts = {(a, c) for _, a, c in runs}
+        self.cost[-1]["points"] += len(pts)
+        self.cost[-1]["cpu_s"] += float(result.get("cpu_s", 0.0))
         for a, c in pts:
             self.data["computed"][:, a, c] = True
             self.data["done"][:, a, c] = True
@@ -176,6 +181,8 @@ class RefinedRun:
 
     def evaluate(self, r: int, iy: np.ndarray, ix: np.ndarray) -> dict:
         tasks = self._tasks(r, iy, ix)
+        self.cost.append(dict(round=r, points=0, wall_s=0.0, cpu_s=0.0))
+        t0 = time.perf_counter()
         if tasks:
             by_key = {key: runs for key, _, runs in tasks}
             bar = cli.progress(len(tasks), f"chaosmap round {r} ({len(iy)} points, {sum(map(len, by_key.values())) // self.nb} "
@@ -185,6 +192,7 @@ class RefinedRun:
                                 lambda key, res: (self._finished(by_key[key], res), bar.update(1)))
             finally:
                 bar.close()
+                self.cost[-1]["wall_s"] = time.perf_counter() - t0
         self.known[iy, ix] = True
         keys = [self.crit.key(*(self.data[k][b, iy, ix] for k in ("label", "period", "lambda1", "lambda1_err")))
                 for b in range(self.nb)]
@@ -221,6 +229,7 @@ class Outcome:
     state: rf.Refinement
     computed_now: int
     cached: int
+    cost: list
 
     @property
     def counts(self) -> str:
@@ -272,4 +281,5 @@ def job(args, runner, path, x, y, branches, *, settings: dict, fingerprint: str,
               "(rerun with --resume for the others)")
         raise
     rr.fill(state)
-    return Outcome(store=store, data=rr.data, state=state, computed_now=rr.computed_now, cached=int(rr.cached.sum()))
+    return Outcome(store=store, data=rr.data, state=state, computed_now=rr.computed_now, cached=int(rr.cached.sum()),
+                   cost=[{k: round(v, 3) if isinstance(v, float) else v for k, v in c.items()} for c in rr.cost])

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import time
 from typing import Callable, Sequence
 
 import numpy as np
@@ -206,7 +207,9 @@ def map_points(task: dict) -> dict:
     every run alone) with q0, qdot0 ((number of chains, 7): each chain's start, default rest).
     Chains of one length step together (label_runs); a run's numbers do not depend on which others
     share its batch. Returns per run: what map_tile returns per point, and its end state end_q,
-    end_qdot (n, 7)."""
+    end_qdot (n, 7), and cpu_s: the CPU seconds of this call's thread (a round's cost, whatever else
+    runs on the machine)."""
+    cpu0 = time.thread_time()
     s, params, road = task["settings"], task["params"], task["road"]
     (xname, xv), (yname, yv) = task["x"], task["y"]
     runs = [with_value(*with_value(params, road, yname, y), xname, x) for x, y in zip(xv, yv)]
@@ -230,6 +233,7 @@ def map_points(task: dict) -> dict:
         out["amplitude"][idx] = np.max(np.abs(res.q[:, :, :len(BODY)]), axis=1)
         out["lift_fraction"][idx], out["min_tyre_load"][idx] = res.lift_fraction, res.min_tyre_load
         out["end_q"][idx], out["end_qdot"][idx] = res.end
+    out["cpu_s"] = time.thread_time() - cpu0
     return out
 
 
