@@ -160,7 +160,10 @@ def main(argv: list[str] | None = None) -> int:
     if row is not None:
         sp = curves.relocate(params, road, param, args.kind, row["value"], row["period"], row["wheel"] or args.wheel,
                              side["branch"], **kw)
-        meta0["start"] = dict(source=f"{args.from_file} row {row['row']}", value=sp.value)
+        meta0["start"] = dict(source=f"{args.from_file} row {row['row']}", value=sp.value, located=sp.ok,
+                              **({"note": sp.reason} if not sp.ok else {}))
+        if not sp.ok:
+            print(f"note: {sp.reason}")
     else:
         x0 = orbits.start_state(*orbits.at(params, road, param, start), settle=args.settle, period=args.period, **kw)
         steps = orbits.Steps.for_range(abs(args.stop - start) or 1.0)
@@ -178,6 +181,8 @@ def main(argv: list[str] | None = None) -> int:
 
     def save(final: bool):
         a = curves.arrays(halves, (param, args.param2), road, args.kind, sp.period)
+        if len(a["values"]):
+            meta0["start"]["on_curve"] = [float(v) for v in curves.start_of(a)]
         rows = curves.codim2_rows(halves, (param, args.param2), road, args.kind, sp.period)
         ends = [dict(stop_reason=h[-1].stop_reason, reason=h[-1].reason, points=int(sum(len(c.params) for c in h) - len(h) + 1),
                      tangent_calls=int(sum(c.tangent_calls for c in h)), notes=[n for c in h for n in c.notes])
@@ -208,6 +213,9 @@ def main(argv: list[str] | None = None) -> int:
     if rerun_log.wanted(args):
         with rerun_log.open_recording(args.rrd, args.spawn, meta=meta) as rec:
             rerun_log.log_curve(rec, a["values"], a["stable"], rows, (param, args.param2), args.kind)
+    if "on_curve" in meta0["start"]:
+        first = meta0["start"]["on_curve"]
+        print(f"start on the curve: {param} = {first[0]:.8g}, {args.param2} = {first[1]:.8g} (start: {sp.value:.8g})")
     for e in meta["halves"]:
         print(f"half: {e['points']} points, ended at {e['stop_reason']}" + (f": {e['reason']}" if e["reason"] else ""))
     for r in rows:

@@ -366,6 +366,70 @@ def test_generalized_period_doubling_where_the_flip_coefficient_vanishes():
     assert np.all(c.normal_form[beta > -1.9] > 0) and np.all(c.normal_form[beta < -2.1] < 0)
 
 
+def resonance_1_1_normal_form(s):
+    """The truncated normal form of the 1:1 resonance of a fixed point (Kuznetsov, *Elements of
+    Applied Bifurcation Theory*, 3rd ed., Springer 2004, Sec. 9.5.2: the unit-time map of the
+    Bogdanov-Takens normal form; here with the unfolding term beta2 xi of that flow):
+    xi' = xi + eta, eta' = eta + beta1 + beta2 xi + xi^2 + s xi eta; p = (beta1, beta2)."""
+    def tangent(x, p):
+        b1, b2 = p
+        xi, eta = x
+        return (np.array([xi + eta, eta + b1 + b2 * xi + xi ** 2 + s * xi * eta]),
+                np.array([[1.0, 1.0], [b2 + 2 * xi + s * eta, 1 + s * xi]]),
+                np.array([[0.0, 0.0], [1.0, xi]]))
+    return tangent
+
+
+def test_resonance_1_1_normal_form_ns_curve_ends_on_the_fold_curve():
+    """The published codimension-2 point of a normal-form example: the 1:1 resonance at beta = 0 of
+    the normal form above (s = -1), where the NS curve ends on the fold curve. Derived here: fixed
+    points eta = 0, xi0^2 + beta2 xi0 + beta1 = 0; Jacobian [[1, 1], [beta2 + 2 xi0, 1 + s xi0]].
+    Fold (det(J - I) = -(beta2 + 2 xi0) = 0): (beta1, beta2) = (xi0^2, -2 xi0), its other multiplier
+    1 + s xi0 = 1 - xi0: R1 at xi0 = 0, beta = (0, 0), and LPPD at xi0 = 2, (4, -4). NS (det = 1:
+    s xi0 = beta2 + 2 xi0): (beta1, beta2) = (2 xi0^2, -3 xi0) with kappa = trace/2 = 1 - xi0/2, so
+    R1 (kappa = 1) at xi0 = 0 -- the same point (0, 0) --, R4 at xi0 = 2 (8, -6), R3 at 3 (18, -9),
+    R2 at 4 (32, -12), the tongue p/q at xi0 = 2 (1 - cos 2 pi p/q); past R1 (xi0 < 0) and R2 the
+    curve goes on as a neutral saddle. From xi0 = 1.2 both ways over beta1 in [-1, 40], beta2 in
+    [-13, 1]: both curves to 1e-10, kappa to 1e-10, every codim-2 point to 1e-9 in order (the NS
+    curve's R1 to 1e-7: the NS defining system is singular there, 3.3e-8 reached), and the fold
+    curve's R1 is the NS curve's."""
+    tangent = resonance_1_1_normal_form(-1.0)
+    box = ((-1.0, 40.0), (-13.0, 1.0))
+    tongue = lambda p, q: 2 * (1 - math.cos(TAU * p / q))  # noqa: E731
+    xi0 = 1.2
+    ns = [bifurcation_curve(tangent, [xi0, 0.0], (2 * xi0 ** 2, -3 * xi0), NEIMARK_SACKER, box, direction=dr,
+                            tol=1e-12, ds_max=0.05, max_denominator=6) for dr in ((0, -1), (0, 1))]
+    expected = [[(ARNOLD_TONGUE, tongue(1, 5), "1/5"), (RESONANCE_1_4, 2.0, ""), (RESONANCE_1_3, 3.0, ""),
+                 (ARNOLD_TONGUE, tongue(2, 5), "2/5"), (RESONANCE_1_2, 4.0, "")],
+                [(ARNOLD_TONGUE, 1.0, "1/6"), (RESONANCE_1_1, 0.0, "")]]
+    for c, exp in zip(ns, expected):
+        assert c.ok and c.stop_reason == "box" and c.kind == NEIMARK_SACKER, c.reason
+        xi = c.x[:, 0]
+        assert np.max(np.abs(c.x[:, 1])) < 1e-10
+        assert np.max(np.abs(c.params - np.c_[2 * xi ** 2, -3 * xi])) < 1e-10
+        assert np.max(np.abs(c.kappa - (1 - xi / 2))) < 1e-10
+        got = [(s.kind, s.detail) for s in c.special]
+        assert got == [(k, d) for k, _, d in exp], got
+        for sp, (kind, x_exp, _) in zip(c.special, exp):
+            # the NS system is singular at R1 (the pair's two eigenvectors merge): 3.3e-8 reached there
+            err = 1e-7 if kind == RESONANCE_1_1 else 1e-9
+            assert sp.ok and abs(sp.x[0] - x_exp) < err, (sp.kind, sp.x)
+            assert np.max(np.abs(sp.params - (2 * x_exp ** 2, -3 * x_exp))) < 3 * err
+    r1_ns = ns[1].special[-1]
+    fold = [bifurcation_curve(tangent, [xi0, 0.0], (xi0 ** 2, -2 * xi0), FOLD, box, direction=dr, tol=1e-12,
+                              ds_max=0.05) for dr in ((0, -1), (0, 1))]
+    found = []
+    for c in fold:
+        assert c.ok and c.stop_reason == "box", c.reason
+        assert np.max(np.abs(c.params - np.c_[c.x[:, 0] ** 2, -2 * c.x[:, 0]])) < 1e-10
+        found += [(sp.kind, sp) for sp in c.special]
+    assert [k for k, _ in found] == [FOLD_FLIP, RESONANCE_1_1], [k for k, _ in found]
+    lppd, r1_fold = found[0][1], found[1][1]
+    assert np.max(np.abs(lppd.params - (4.0, -4.0))) < 1e-9
+    assert np.max(np.abs(r1_fold.params)) < 1e-9
+    assert np.max(np.abs(r1_fold.params - r1_ns.params)) < 3e-7
+
+
 # --------------------------------------------------------------------------
 # event curves
 # --------------------------------------------------------------------------

@@ -20,7 +20,7 @@ from analysis.protocol import fix_parameter
 from fullcar_mj import chaosmap
 from fullcar_mj import curves as job
 from fullcar_mj.engine import ParameterTangent, TwoParameterTangent
-from fullcar_mj.model import Params, Road
+from fullcar_mj.model import ParameterError, Params, Road
 from fullcar_mj.reference.tangent import OdeTangent
 from fullcar_mj.shell import cli, curve_figures, figures
 from fullcar_mj.studies import curves, orbits
@@ -148,6 +148,7 @@ def test_job_writes_curve_table_and_figure_with_metadata(tmp_path):
         assert n >= 3 and np.any(np.abs(z["values"][:, 1] - 3.2) < 1e-6)
     assert meta["complete"] and meta["param"] == "alpha" and meta["param2"] == "f" and "fullcar_mj.curves" in meta["command"]
     assert abs(meta["start"]["value"] - 37.0396) < 1e-3 and meta["tolerances"]["residual"] == curves.CURVE_TOL
+    assert np.allclose(meta["start"]["on_curve"], (meta["start"]["value"], 3.2), rtol=0, atol=1e-6)
     assert (out / "codim2.csv").read_text().splitlines()[0] == ",".join(curves.CODIM2_HEADER)
     assert (out / "curves.png").stat().st_size > 10_000 and (tmp_path / "c.rrd").stat().st_size > 0
     # draw only, over a small map table written here
@@ -201,6 +202,29 @@ def test_no_such_point_on_the_branch_is_one_line_and_the_branch_is_kept(tmp_path
     with np.load(tmp_path / "c" / "branch.npz") as z:
         assert z["values"][0] == 180.0 and z["values"][-1] == 185.0
     assert (tmp_path / "c" / "bifurcations.csv").exists() and not (tmp_path / "c" / "curves.npz").exists()
+
+
+def test_a_row_not_located_again_starts_the_curve_from_its_branch_point(fold, monkeypatch):
+    """When the one-parameter continuation does not find a row's fold again (stubbed here), the
+    curve starts from the branch point nearest to the row -- here the fold's state 0.3 deg off it,
+    so off the curve -- and its first corrector converges onto the fold curve next to it: a
+    multiplier at 1 to 1e-6, within 0.5 deg and 0.02 Hz of the fold. A row farther from its nearest
+    branch point than that point's neighbours are is still refused, naming --from."""
+    sp, _, _ = fold
+    branch = dict(values=np.array([sp.value - 0.3, sp.value + 1.0]), x=np.array([sp.x, sp.x]),
+                  multipliers=np.array([sp.multipliers, sp.multipliers]), period=np.array([1, 1]), branch=np.zeros(2))
+    monkeypatch.setattr(orbits, "branches", lambda *a, **k: [])
+    start = curves.relocate(Params(), ROAD, "alpha", FOLD, sp.value, 1, "", branch)
+    assert not start.ok and "not located again" in start.reason and start.value == sp.value - 0.3
+    res = curves.curve(Params(), ROAD, ("alpha", "f"), start, 3.2, BOX, steps=curves.CurveSteps(0.5, 1e-5, 2.0, 1))
+    a = curves.arrays(res["halves"], ("alpha", "f"), ROAD, FOLD, 1)
+    assert len(a["values"]) >= 2
+    assert np.max(np.min(np.abs(a["multipliers"] - 1.0), axis=1)) < 1e-6
+    first = curves.start_of(a)
+    assert np.all(np.abs(first - (sp.value, 3.2)) < (0.5, 0.02)), first
+    with pytest.raises(ParameterError) as e:
+        curves.relocate(Params(), ROAD, "alpha", FOLD, sp.value + 3.0, 1, "", branch)
+    assert "--from" in str(e.value)
 
 
 def test_chaosmap_refuses_a_bad_overlay_before_computing(tmp_path, capsys):

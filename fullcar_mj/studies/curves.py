@@ -226,6 +226,12 @@ def arrays(halves, names, road: Road, kind: str, period: int) -> dict:
                 iterations=out["iterations"].astype(np.int64))
 
 
+def start_of(a: dict) -> np.ndarray:
+    """The (param, param2) of the curve's start in arrays(): the down half comes first, reversed."""
+    n_down = int(np.sum(a["half"] < 0))
+    return a["values"][n_down if np.any(a["half"] > 0) else n_down - 1]
+
+
 def codim2_rows(halves, names, road: Road, curve_kind: str, period: int) -> list[list]:
     """One row per codimension-2 point of both halves (CODIM2_HEADER), repeats (a point located
     again at a chunk's restart) dropped."""
@@ -267,7 +273,10 @@ def relocate(params: Params, road: Road, param: str, kind: str, value: float, pe
     (branch: values, x, multipliers, period) of the row's period nearest to it (in the parameter,
     then in the multipliers' distance from the kind's crossing), the one-parameter branch is
     continued a little past the row's value (studies.orbits.branches) and the located point of
-    that kind nearest to it is returned. kw: the engine options of orbits.branches."""
+    that kind nearest to it is returned. If none is found there (a fold whose branch wiggles, an
+    NS between two coarse points) and the row lies within the branch's step of that branch point,
+    the branch point itself is returned as the start (ok False, the reason says so): the curve's
+    first corrector converges it onto the curve. kw: the engine options of orbits.branches."""
     from . import orbits
 
     values, X = np.asarray(branch["values"], float), np.asarray(branch["x"], float)
@@ -289,7 +298,21 @@ def relocate(params: Params, road: Road, param: str, kind: str, value: float, pe
     steps = orbits.Steps(ds=reach / 20, ds_min=reach * 1e-7, ds_max=reach / 5, max_steps=400)
     brs = orbits.branches(params, road, param, float(values[j]), [float(stop)], X[j], period=period, steps=steps, **kw)
     near = [s for b in brs for s in b.special if s.kind == kind and s.ok and (kind != GRAZING or s.detail == wheel)]
-    if not near:
+    if near:
+        return min(near, key=lambda s: abs(s.value - value))
+    local = max([abs(values[k] - values[i]) for k in (i - 1, i + 1) if 0 <= k < len(values) and ids[k] == ids[i]]
+                + [0.0])
+    if kind == GRAZING or abs(values[i] - value) > local:  # the row must lie within the branch's local step
         raise ParameterError("--from", f"{kind} at {param} = {value:.8g}", "a row the branch locates again",
                              f"continued from {param} = {values[j]:.8g} to {stop:.8g}: no {kind} found")
-    return min(near, key=lambda s: abs(s.value - value))
+    # Not found again (a fold whose branch wiggles, an NS between two coarse points): the branch
+    # point itself is the start; the curve's first corrector (minimum-norm Newton on the defining
+    # system) converges it onto the curve next to it (the job records where: meta start.on_curve).
+    mu = np.asarray(branch["multipliers"])[i]
+    return SpecialPoint(kind=kind, value=float(values[i]), x=X[i].copy(), period=period, multipliers=mu,
+                        critical=complex("nan"), eigenvector=np.full(len(X[i]), np.nan),
+                        monodromy=np.full((len(X[i]),) * 2, np.nan), jp=None, frequency=math.nan,
+                        rotation=math.nan, turns_back=False, index=i, residual=math.nan, locate_tol=math.nan,
+                        forcing_period=math.nan, detail=wheel if kind == GRAZING else "",
+                        reason=f"not located again (continued from {param} = {values[j]:.8g} to {stop:.8g}): "
+                               f"the curve starts from the branch point at {param} = {values[i]:.8g}")
