@@ -367,10 +367,11 @@ def test_generalized_period_doubling_where_the_flip_coefficient_vanishes():
 
 
 def resonance_1_1_normal_form(s):
-    """The truncated normal form of the 1:1 resonance of a fixed point (Kuznetsov, *Elements of
-    Applied Bifurcation Theory*, 3rd ed., Springer 2004, Sec. 9.5.2: the unit-time map of the
-    Bogdanov-Takens normal form; here with the unfolding term beta2 xi of that flow):
-    xi' = xi + eta, eta' = eta + beta1 + beta2 xi + xi^2 + s xi eta; p = (beta1, beta2)."""
+    """A map with a 1:1 resonance built on a published normal form: the unit Euler step of the
+    Bogdanov-Takens normal form xi' = eta, eta' = beta1 + beta2 xi + xi^2 + s xi eta (Kuznetsov,
+    *Elements of Applied Bifurcation Theory*, 3rd ed., Springer 2004, Sec. 8.4; Sec. 9.5.2
+    approximates the 1:1 resonance of maps by that flow): xi' = xi + eta,
+    eta' = eta + beta1 + beta2 xi + xi^2 + s xi eta; p = (beta1, beta2)."""
     def tangent(x, p):
         b1, b2 = p
         xi, eta = x
@@ -381,8 +382,8 @@ def resonance_1_1_normal_form(s):
 
 
 def test_resonance_1_1_normal_form_ns_curve_ends_on_the_fold_curve():
-    """The published codimension-2 point of a normal-form example: the 1:1 resonance at beta = 0 of
-    the normal form above (s = -1), where the NS curve ends on the fold curve. Derived here: fixed
+    """The codimension-2 point of a published normal form: the 1:1 resonance at beta = 0 of the map
+    above (s = -1), where the NS curve ends on the fold curve. Derived here: fixed
     points eta = 0, xi0^2 + beta2 xi0 + beta1 = 0; Jacobian [[1, 1], [beta2 + 2 xi0, 1 + s xi0]].
     Fold (det(J - I) = -(beta2 + 2 xi0) = 0): (beta1, beta2) = (xi0^2, -2 xi0), its other multiplier
     1 + s xi0 = 1 - xi0: R1 at xi0 = 0, beta = (0, 0), and LPPD at xi0 = 2, (4, -4). NS (det = 1:
@@ -391,7 +392,7 @@ def test_resonance_1_1_normal_form_ns_curve_ends_on_the_fold_curve():
     R2 at 4 (32, -12), the tongue p/q at xi0 = 2 (1 - cos 2 pi p/q); past R1 (xi0 < 0) and R2 the
     curve goes on as a neutral saddle. From xi0 = 1.2 both ways over beta1 in [-1, 40], beta2 in
     [-13, 1]: both curves to 1e-10, kappa to 1e-10, every codim-2 point to 1e-9 in order (the NS
-    curve's R1 to 1e-7: the NS defining system is singular there, 3.3e-8 reached), and the fold
+    curve's R1 to 1e-7 in xi: the NS defining system is singular there, 3.3e-8 reached), and the fold
     curve's R1 is the NS curve's."""
     tangent = resonance_1_1_normal_form(-1.0)
     box = ((-1.0, 40.0), (-13.0, 1.0))
@@ -411,7 +412,7 @@ def test_resonance_1_1_normal_form_ns_curve_ends_on_the_fold_curve():
         got = [(s.kind, s.detail) for s in c.special]
         assert got == [(k, d) for k, _, d in exp], got
         for sp, (kind, x_exp, _) in zip(c.special, exp):
-            # the NS system is singular at R1 (the pair's two eigenvectors merge): 3.3e-8 reached there
+            # the NS system is singular at R1 (the pair's two eigenvectors merge): 3.3e-8 in xi reached there
             err = 1e-7 if kind == RESONANCE_1_1 else 1e-9
             assert sp.ok and abs(sp.x[0] - x_exp) < err, (sp.kind, sp.x)
             assert np.max(np.abs(sp.params - (2 * x_exp ** 2, -3 * x_exp))) < 3 * err

@@ -209,7 +209,8 @@ def test_a_row_not_located_again_starts_the_curve_from_its_branch_point(fold, mo
     curve starts from the branch point nearest to the row -- here the fold's state 0.3 deg off it,
     so off the curve -- and its first corrector converges onto the fold curve next to it: a
     multiplier at 1 to 1e-6, within 0.5 deg and 0.02 Hz of the fold. A row farther from its nearest
-    branch point than that point's neighbours are is still refused, naming --from."""
+    branch point than that point's neighbours (and 1e-3 of the branch's span) is still refused,
+    naming --from."""
     sp, _, _ = fold
     branch = dict(values=np.array([sp.value - 0.3, sp.value + 1.0]), x=np.array([sp.x, sp.x]),
                   multipliers=np.array([sp.multipliers, sp.multipliers]), period=np.array([1, 1]), branch=np.zeros(2))

@@ -68,6 +68,11 @@ def test_the_store_of_a_refined_map(maps):
     assert r.attrs["settings"]["refine"] == dict(levels=1, on=["label", "period", "sign"], sigmas=2.0, halo=0)
     assert r.attrs["settings"]["x"]["values"] == [0.0, 60.0, 120.0]  # the given grid; the store: the finest
     assert "--refine 1" in r.attrs["meta"]["command"]
+    # each round's cost: its points add up to those computed, each round that computed took CPU time
+    cost = r.attrs["rounds_last_run"]
+    assert [rd["round"] for rd in cost] == list(range(r.attrs["rounds"]))
+    assert sum(rd["points"] for rd in cost) == r.attrs["points_computed_last_run"] == c.sum()
+    assert all((rd["cpu_s"] > 0) == (rd["points"] > 0) and rd["wall_s"] >= 0 for rd in cost)
     assert (maps[1].parent / "map.png").read_bytes().startswith(b"\x89PNG")
 
 

@@ -302,7 +302,7 @@ def relocate(params: Params, road: Road, param: str, kind: str, value: float, pe
         return min(near, key=lambda s: abs(s.value - value))
     local = max([abs(values[k] - values[i]) for k in (i - 1, i + 1) if 0 <= k < len(values) and ids[k] == ids[i]]
                 + [0.0])
-    if kind == GRAZING or abs(values[i] - value) > local:  # the row must lie within the branch's local step
+    if kind == GRAZING or abs(values[i] - value) > max(local, 1e-3 * span):  # within the branch's local step
         raise ParameterError("--from", f"{kind} at {param} = {value:.8g}", "a row the branch locates again",
                              f"continued from {param} = {values[j]:.8g} to {stop:.8g}: no {kind} found")
     # Not found again (a fold whose branch wiggles, an NS between two coarse points): the branch
