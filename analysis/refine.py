@@ -43,6 +43,8 @@ from .validate import ParameterError
 
 #: what a cell's points are compared by (Criterion.on)
 CRITERIA = ("label", "period", "sign")
+#: which edge midpoints a split cell computes (Criterion.edges)
+EDGES = ("all", "disagreeing")
 #: at most this many levels (2**20 finest intervals per coarse one)
 MAX_LEVELS = 20
 
@@ -84,16 +86,22 @@ class Criterion:
     """When the points of a cell disagree: their `on` keys differ (label: the label code; period: the
     period of a periodic point; sign: the sign of lambda1 beyond max(sigmas * stderr, floor) -- +1,
     -1, or 0 inside the band, NaN its own value). halo: a cell is also split when a known point
-    within `halo` cells of its own size disagrees with the others (0: its closure only)."""
+    within `halo` cells of its own size disagrees with the others (0: its closure only). edges: which
+    new points a split cell computes -- "all" its edge midpoints and centre, or "disagreeing": the
+    centre, and an edge midpoint only where the known points on that edge disagree (the others are
+    skipped: filled from the edge's ends, which agree)."""
 
     on: tuple = CRITERIA
     sigmas: float = 2.0
     floor: float = 1e-3
     halo: int = 0
+    edges: str = "all"
 
     def __post_init__(self):
         if not self.on or any(c not in CRITERIA for c in self.on):
             raise ParameterError("on", self.on, "a non-empty subset of " + ", ".join(CRITERIA))
+        if self.edges not in EDGES:
+            raise ParameterError("edges", self.edges, "one of " + ", ".join(EDGES))
         if not (np.isfinite(self.sigmas) and self.sigmas >= 0):
             raise ParameterError("sigmas", self.sigmas, "a finite number >= 0")
         if not (isinstance(self.halo, (int, np.integer)) and 0 <= self.halo <= 16):
@@ -118,9 +126,11 @@ class Criterion:
 
 @dataclasses.dataclass
 class Refinement:
-    """The state of a refinement: known (fine grid bool), key (int64, valid where known), owner (the
-    level of the leaf holding each finest cell, (nyf - 1, nxf - 1)), computed_in (the round each known
-    point was computed in, -1 not), rounds (the fine indices computed in each round)."""
+    """The state of a refinement: known (fine grid bool), key (int64, valid where known or skipped),
+    owner (the level of the leaf holding each finest cell, (nyf - 1, nxf - 1)), computed_in (the
+    round each known point was computed in, -1 not), rounds (the fine indices computed in each
+    round), skipped (edge midpoints of split cells not computed: Criterion.edges "disagreeing"; their
+    key is their edge's)."""
 
     levels: int
     known: np.ndarray
@@ -128,6 +138,7 @@ class Refinement:
     owner: np.ndarray
     computed_in: np.ndarray
     rounds: list
+    skipped: np.ndarray | None = None
 
 
 def coarse_points(ny: int, nx: int, levels: int) -> tuple[np.ndarray, np.ndarray]:
@@ -172,6 +183,33 @@ def new_points(cells, levels: int, known: np.ndarray) -> tuple[np.ndarray, np.nd
     return iy, ix
 
 
+def edge_points(cells, levels: int, known: np.ndarray, key: np.ndarray, skipped: np.ndarray):
+    """Criterion.edges "disagreeing": the new points of `cells` to compute, (iy, ix) row-major and
+    unique -- each centre, and each edge midpoint whose edge's known or skipped points disagree --,
+    and those to skip, (sy, sx, their key: the edge's). A midpoint is decided by its edge alone, so a
+    common edge of two split cells is decided once; a point skipped earlier is computed once a
+    point computed since on its edge disagrees."""
+    have = known | skipped
+    mark = np.zeros(known.shape, bool)
+    skip = {}
+    for lev, i, j in cells:
+        s = 2 ** (levels - lev)
+        h, y0, x0 = s // 2, i * s, j * s
+        mark[y0 + h, x0 + h] = True
+        for seg, mid in (((y0, slice(x0, x0 + s + 1)), (y0, x0 + h)), ((y0 + s, slice(x0, x0 + s + 1)), (y0 + s, x0 + h)),
+                         ((slice(y0, y0 + s + 1), x0), (y0 + h, x0)), ((slice(y0, y0 + s + 1), x0 + s), (y0 + h, x0 + s))):
+            k = key[seg][have[seg]]
+            if k.size and (k == k[0]).all():
+                skip[mid] = k[0]
+            else:
+                mark[mid] = True
+    iy, ix = np.nonzero(mark & ~known)
+    rest = sorted(m for m in skip if not mark[m] and not known[m])
+    sy = np.array([m[0] for m in rest], np.int64)
+    sx = np.array([m[1] for m in rest], np.int64)
+    return iy, ix, sy, sx, np.array([skip[m] for m in rest], np.int64)
+
+
 def refine(ny: int, nx: int, levels: int, criterion: Criterion,
            evaluate: Callable[[int, np.ndarray, np.ndarray], dict]) -> Refinement:
     """Refine a coarse ny x nx grid `levels` times. evaluate(round, iy, ix) computes the points at the
@@ -183,7 +221,8 @@ def refine(ny: int, nx: int, levels: int, criterion: Criterion,
         raise ParameterError("grid", f"{ny} x {nx}", "at least 2 x 2 coarse points")
     shape = (fine_size(ny, levels), fine_size(nx, levels))
     state = Refinement(levels, np.zeros(shape, bool), np.zeros(shape, np.int64),
-                       np.zeros((shape[0] - 1, shape[1] - 1), np.int8), np.full(shape, -1, np.int16), [])
+                       np.zeros((shape[0] - 1, shape[1] - 1), np.int8), np.full(shape, -1, np.int16), [],
+                       np.zeros(shape, bool))
     iy, ix = coarse_points(ny, nx, levels)
     r = 0
     while True:
@@ -192,6 +231,7 @@ def refine(ny: int, nx: int, levels: int, criterion: Criterion,
             state.key[iy, ix] = got["key"] if "key" in got else criterion.key(
                 got["label"], got.get("period"), got.get("lambda1"), got.get("lambda1_err"))
             state.known[iy, ix] = True
+            state.skipped[iy, ix] = False
             state.computed_in[iy, ix] = r
         state.rounds.append((iy, ix))
         cells = to_split(state, criterion)
@@ -200,7 +240,11 @@ def refine(ny: int, nx: int, levels: int, criterion: Criterion,
         for lev, i, j in cells:
             s = 2 ** (levels - lev)
             state.owner[i * s:(i + 1) * s, j * s:(j + 1) * s] = lev + 1
-        iy, ix = new_points(cells, levels, state.known)
+        if criterion.edges == "all":
+            iy, ix = new_points(cells, levels, state.known)
+        else:
+            iy, ix, sy, sx, skey = edge_points(cells, levels, state.known, state.key, state.skipped)
+            state.key[sy, sx], state.skipped[sy, sx] = skey, True
         r += 1
 
 
@@ -230,11 +274,34 @@ class FillPlan:
                 + ty * ((1 - tx) * a[self.y1, self.x0] + tx * a[self.y1, self.x1]))
 
 
+def edge_fill_plans(state: Refinement) -> list[FillPlan]:
+    """How the skipped edge midpoints are filled, one plan per grid level, coarsest first (apply them
+    in this order, before fill_plan: an edge's ends are of a coarser level): from the two ends of the
+    edge (degenerate leaves: the categorical values from an end, the real ones their mean)."""
+    if state.skipped is None or not state.skipped.any():
+        return []
+    N = state.levels
+    iy, ix = np.nonzero(state.skipped)
+    g = grid_level(iy, ix, N)
+    plans = []
+    for lev in range(1, N + 1):
+        pick = g == lev
+        if not pick.any():
+            continue
+        py, px, h = iy[pick], ix[pick], 2 ** (N - lev)
+        horizontal = py % (2 * h) == 0  # on a row of the coarser grid: the edge runs along x
+        y0, y1 = np.where(horizontal, py, py - h), np.where(horizontal, py, py + h)
+        x0, x1 = np.where(horizontal, px - h, px), np.where(horizontal, px + h, px)
+        plans.append(FillPlan(iy=py, ix=px, y0=y0, y1=y1, x0=x0, x1=x1, ty=np.where(horizontal, 0.0, 0.5),
+                              tx=np.where(horizontal, 0.5, 0.0), level=np.full(py.shape, lev - 1)))
+    return plans
+
+
 def fill_plan(state: Refinement) -> FillPlan:
-    """How each point not known is filled: from the finest leaf among the (up to four) finest cells
-    around it (they agree: see the module docstring)."""
+    """How each point neither known nor skipped is filled: from the finest leaf among the (up to
+    four) finest cells around it (they agree: see the module docstring)."""
     N, owner = state.levels, state.owner.astype(np.int64)
-    iy, ix = np.nonzero(~state.known)
+    iy, ix = np.nonzero(~(state.known | state.skipped) if state.skipped is not None else ~state.known)
     ncy, ncx = owner.shape
     best = np.full(iy.shape, -1)
     cy, cx = np.zeros_like(iy), np.zeros_like(ix)
@@ -251,11 +318,13 @@ def fill_plan(state: Refinement) -> FillPlan:
 
 
 def levels_of(state: Refinement, plan: FillPlan | None = None) -> np.ndarray:
-    """Per fine point: a computed point's grid level, a filled point's leaf level (int8)."""
+    """Per fine point: a computed point's grid level, a filled point's leaf level (a skipped edge
+    midpoint: the level of the cell whose edge it halves) (int8)."""
     plan = fill_plan(state) if plan is None else plan
     gy, gx = np.meshgrid(np.arange(state.known.shape[0]), np.arange(state.known.shape[1]), indexing="ij")
     out = grid_level(gy, gx, state.levels).astype(np.int8)
-    out[plan.iy, plan.ix] = plan.level
+    for p in edge_fill_plans(state) + [plan]:
+        out[p.iy, p.ix] = p.level
     return out
 
 

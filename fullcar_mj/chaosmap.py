@@ -146,7 +146,8 @@ def main(argv: list[str] | None = None) -> int:
         kinematics=s.kinematics, steps_per_period=spp, early_exit=s.early_exit, follow=args.follow,
         follow_axis=args.follow_axis, tile=list(shape), model_sha256=sha256_of(args.model),
         **(dict(refine=dict(levels=args.refine, on=list(args.refine_on), sigmas=args.refine_sigmas,
-                            halo=args.refine_halo)) if args.refine else {}))))
+                            halo=args.refine_halo, **({"edges": args.refine_edges} if args.refine_edges != "all"
+                                                      else {}))) if args.refine else {}))))
     fp = output.fingerprint(settings)
     t0 = time.perf_counter()
     with runner.Runner(scheduler, workers=args.workers, dashboard=args.dashboard,

@@ -21,9 +21,9 @@ def run(label_fn, ny, nx, levels, criterion=rf.Criterion(on=("label",))):
     lab = np.zeros(state.known.shape, np.int64)
     iy, ix = np.nonzero(state.known)
     lab[iy, ix] = label_fn(iy, ix)
-    plan = rf.fill_plan(state)
-    ny_, nx_ = plan.nearest
-    lab[plan.iy, plan.ix] = lab[ny_, nx_]
+    for plan in rf.edge_fill_plans(state) + [rf.fill_plan(state)]:  # skipped edge midpoints first
+        ny_, nx_ = plan.nearest
+        lab[plan.iy, plan.ix] = lab[ny_, nx_]
     return state, lab, sum(calls)
 
 
@@ -80,6 +80,37 @@ def test_a_planted_boundary_is_located_to_the_finest_cell(levels):
     assert len(seen) == len(np.unique(seen))
 
 
+@pytest.mark.parametrize("levels", [1, 2, 3])
+def test_computing_only_disagreeing_edges_locates_the_boundary_with_fewer_points(levels):
+    """Criterion.edges "disagreeing" on the planted boundary above: a split cell computes its centre
+    and only the midpoints of edges whose points disagree; the others are skipped and filled from
+    their edge. The refined map still equals the uniform one at every point, every finest cell the
+    curve crosses is a finest leaf whose corners are computed or skipped, a skipped point's edge
+    ends carry its label, and fewer points are computed than with every edge."""
+    ny, nx = 9, 12
+    shape = (rf.fine_size(ny, levels), rf.fine_size(nx, levels))
+    s = 2 ** levels
+
+    def label_fn(iy, ix):
+        x, y = np.asarray(ix) / s, np.asarray(iy) / s
+        return np.where(y > 4.0 + 2.5 * np.sin(0.5 * x + 0.3), 2, 1)
+
+    ref = uniform(label_fn, shape)
+    _, _, every = run(label_fn, ny, nx, levels)
+    state, lab, evaluated = run(label_fn, ny, nx, levels, rf.Criterion(on=("label",), edges="disagreeing"))
+    np.testing.assert_array_equal(lab, ref)
+    assert evaluated == state.known.sum() < every and state.skipped.any() and not (state.skipped & state.known).any()
+    crossed = (ref[:-1, :-1] != ref[1:, :-1]) | (ref[:-1, :-1] != ref[:-1, 1:]) | (ref[:-1, :-1] != ref[1:, 1:])
+    have = state.known | state.skipped
+    corners = have[:-1, :-1] & have[1:, :-1] & have[:-1, 1:] & have[1:, 1:]
+    assert crossed.any() and corners[crossed].all() and (state.owner[crossed] == levels).all()
+    for plan in rf.edge_fill_plans(state):
+        assert (ref[plan.y0, plan.x0] == ref[plan.iy, plan.ix]).all() and (ref[plan.y1, plan.x1] == ref[plan.iy, plan.ix]).all()
+        assert ((plan.y0 == plan.y1) | (plan.x0 == plan.x1)).all()  # an edge, not a cell
+    levels_of = rf.levels_of(state)
+    assert (levels_of[state.skipped] == rf.grid_level(*np.nonzero(state.skipped), levels) - 1).all()
+
+
 def test_an_island_inside_an_agreed_cell_is_missed_and_the_halo_or_the_grid_bounds_it():
     """What a filled point can miss: an island of label 2 strictly inside one coarse cell touches no
     coarse point and is filled as 1; an island that holds a coarse point is found and resolved."""
@@ -132,6 +163,6 @@ def test_the_criterion_keys():
     assert rf.Criterion(on=("label",)).key(lab, per, lam, err).tolist() == lab.tolist()
     loose = rf.Criterion(on=("sign",), sigmas=40)  # 0.3 is within 40 x 0.01: both inside the band
     assert loose.key(lab, per, lam, err)[4] == loose.key(lab, per, lam, err)[3]
-    for bad in (dict(on=()), dict(on=("colour",)), dict(sigmas=-1), dict(halo=-1)):
+    for bad in (dict(on=()), dict(on=("colour",)), dict(sigmas=-1), dict(halo=-1), dict(edges="some")):
         with pytest.raises(ParameterError):
             rf.Criterion(**bad)

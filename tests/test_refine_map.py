@@ -58,6 +58,32 @@ def test_computed_points_equal_the_uniform_finest_map_bit_for_bit(maps):
     assert r.done.values.all() and (r.label.values > 0).all()
 
 
+def test_disagreeing_edges_only_compute_fewer_points_equal_to_the_uniform_map(maps, tmp_path):
+    """--refine-edges disagreeing on the same grid: fewer points computed, each the uniform map's
+    bit for bit; a skipped edge midpoint is filled from its edge's two ends (same label, lambda1
+    their mean) and marked not computed; the setting is part of the fingerprint."""
+    assert cli.run(chaosmap.main, COARSE + RUNS + ["--refine", "1", "--refine-edges", "disagreeing",
+                                                   "--out", str(tmp_path / "e")]) == 0
+    u, r, e = load(maps[0]), load(maps[1]), load(tmp_path / "e" / "map.zarr")
+    c = e.computed.values
+    assert c[::2, ::2].all() and c.sum() < r.computed.values.sum()
+    for name in VARIABLES:
+        a, b = e[name].values[c], u[name].values[c]
+        assert np.array_equal(a, b, equal_nan=a.dtype.kind == "f"), name
+    assert e.attrs["settings"]["refine"]["edges"] == "disagreeing" and "edges" not in r.attrs["settings"]["refine"]
+    assert e.attrs["fingerprint"] != r.attrs["fingerprint"]
+    lab, lam = e.label.values, e.lambda1.values
+    skipped = [(iy, ix) for iy, ix in zip(*np.nonzero(~c)) if (iy % 2) != (ix % 2)]  # edge midpoints
+    checked = 0
+    for iy, ix in skipped:
+        ends = ((iy, ix - 1), (iy, ix + 1)) if iy % 2 == 0 else ((iy - 1, ix), (iy + 1, ix))
+        if all(c[p] for p in ends) and e.level.values[iy, ix] == 0 and r.computed.values[iy, ix]:
+            assert lab[ends[0]] == lab[ends[1]] == lab[iy, ix]
+            assert lam[iy, ix] == pytest.approx(0.5 * (lam[ends[0]] + lam[ends[1]]))
+            checked += 1
+    assert checked >= 1  # a midpoint the every-edge rule computed, skipped here
+
+
 def test_the_store_of_a_refined_map(maps):
     r = load(maps[1])
     assert r.label.dims == ("f", "alpha") and r.computed.dtype == bool and r.level.dtype == np.int8

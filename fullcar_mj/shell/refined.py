@@ -61,6 +61,10 @@ def add_arguments(p) -> None:
     cli.option(g, "--refine-halo", cli.Int(0, 16), default=0,
                help="also split a cell when a point within H cells of its size disagrees (default 0: its own "
                     "corners and edges)")
+    cli.option(g, "--refine-edges", cli.Choice(rf.EDGES), default="all",
+               help="the new points of a split cell: all (its edge midpoints and centre, default) or "
+                    "disagreeing (the centre, and the midpoints of edges whose points disagree; the others "
+                    "filled from their edge)")
     g.add_argument("--show-computed", action="store_true", help="mark the computed points in map.png")
 
 
@@ -78,7 +82,7 @@ def check(args, x, y) -> tuple[tuple, tuple]:
 
 
 def criterion(args) -> rf.Criterion:
-    return rf.Criterion(on=args.refine_on, sigmas=args.refine_sigmas, halo=args.refine_halo)
+    return rf.Criterion(on=args.refine_on, sigmas=args.refine_sigmas, halo=args.refine_halo, edges=args.refine_edges)
 
 
 def store_for(path, x, y, branches, follow: str) -> maps.MapStore:
@@ -205,12 +209,13 @@ class RefinedRun:
     def fill(self, state: rf.Refinement) -> rf.FillPlan:
         """Fill every point not computed from its leaf and write the whole store (done everywhere)."""
         plan = rf.fill_plan(state)
-        ny_, nx_ = plan.nearest
-        for name in CATEGORIES:
-            self.data[name][:, plan.iy, plan.ix] = self.data[name][:, ny_, nx_]
-        for name in FLOATS:
-            for b in range(self.nb):
-                self.data[name][b, plan.iy, plan.ix] = plan.bilinear(self.data[name][b])
+        for p in rf.edge_fill_plans(state) + [plan]:  # skipped edge midpoints first, coarsest first
+            ny_, nx_ = p.nearest
+            for name in CATEGORIES:
+                self.data[name][:, p.iy, p.ix] = self.data[name][:, ny_, nx_]
+            for name in FLOATS:
+                for b in range(self.nb):
+                    self.data[name][b, p.iy, p.ix] = p.bilinear(self.data[name][b])
         self.data["level"][:] = rf.levels_of(state, plan)[None]
         self.data["computed"][:] = state.known[None]
         self.data["done"][:] = True

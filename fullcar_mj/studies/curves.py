@@ -270,8 +270,10 @@ def _criticality(kind: str, mu) -> float:
 def relocate(params: Params, road: Road, param: str, kind: str, value: float, period: int, wheel: str,
              branch: dict, **kw) -> SpecialPoint:
     """A row of a continuation's bifurcations.csv located again: from the point of its branch.npz
-    (branch: values, x, multipliers, period) of the row's period nearest to it (in the parameter,
-    then in the multipliers' distance from the kind's crossing), the one-parameter branch is
+    (branch: values, x, multipliers, period) of the row's period next to it -- the nearer end of the
+    branch step that brackets the row's value with the multipliers closest to the kind's crossing,
+    or (a fold, where the branch turns; no bracket) the point nearest in the parameter plus that
+    distance from the crossing --, the one-parameter branch is
     continued a little past the row's value (studies.orbits.branches) and the located point of
     that kind nearest to it is returned. If none is found there (a fold whose branch wiggles, an
     NS between two coarse points) and the row lies within the branch's step of that branch point,
@@ -285,10 +287,19 @@ def relocate(params: Params, road: Road, param: str, kind: str, value: float, pe
         raise ParameterError("--from", f"a {kind} of period {period}", "a row whose branch is in the branch.npz "
                              "next to the table", f"the branch.npz has no period-{period} points")
     span = max(float(np.ptp(values)), 1e-9)
-    score = np.abs(values[ok] - value) / span + _criticality(kind, np.asarray(branch["multipliers"])[ok])
-    i = int(ok[np.argmin(score)])
-    # a few points back along its own branch, so that the point is approached as it was found
     ids = np.asarray(branch.get("branch", np.zeros(len(values))))
+    crit = np.full(len(values), np.inf)
+    crit[ok] = _criticality(kind, np.asarray(branch["multipliers"])[ok])
+    # the branch steps that bracket the row's value, the most critical first (an NS or a period
+    # doubling lies between two points; a fold, where the branch turns, has no bracket)
+    pairs = [k for k in ok if k + 1 < len(values) and np.isfinite(crit[k + 1]) and ids[k] == ids[k + 1]
+             and (values[k] - value) * (values[k + 1] - value) <= 0]
+    if pairs and kind != FOLD:
+        k = min(pairs, key=lambda k: min(crit[k], crit[k + 1]))
+        i = k if abs(values[k] - value) <= abs(values[k + 1] - value) else k + 1
+    else:
+        i = int(ok[np.argmin(np.abs(values[ok] - value) / span + crit[ok])])
+    # a few points back along its own branch, so that the point is approached as it was found
     first = int(np.flatnonzero(ids == ids[i])[0])
     j = max(first, i - 3)
     gap = abs(value - values[j])
