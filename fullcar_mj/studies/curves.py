@@ -272,8 +272,8 @@ def relocate(params: Params, road: Road, param: str, kind: str, value: float, pe
     """A row of a continuation's bifurcations.csv located again: from the point of its branch.npz
     (branch: values, x, multipliers, period) of the row's period next to it -- the nearer end of the
     branch step that brackets the row's value with the multipliers closest to the kind's crossing,
-    or (a fold, where the branch turns; no bracket) the point nearest in the parameter plus that
-    distance from the crossing --, the one-parameter branch is
+    or (a fold, where the branch turns; no bracket) the most critical of the points nearest to it in
+    the parameter --, the one-parameter branch is
     continued a little past the row's value (studies.orbits.branches) and the located point of
     that kind nearest to it is returned. If none is found there (a fold whose branch wiggles, an
     NS between two coarse points) and the row lies within the branch's step of that branch point,
@@ -297,8 +297,11 @@ def relocate(params: Params, road: Road, param: str, kind: str, value: float, pe
     if pairs and kind != FOLD:
         k = min(pairs, key=lambda k: min(crit[k], crit[k + 1]))
         i = k if abs(values[k] - value) <= abs(values[k + 1] - value) else k + 1
-    else:
-        i = int(ok[np.argmin(np.abs(values[ok] - value) / span + crit[ok])])
+    else:  # the most critical of the points nearest in the parameter (another fold's points may be
+        # more critical, a little farther off: the 3.5298 and 3.5530 Hz folds of the f branch)
+        dist = np.abs(values[ok] - value)
+        near = ok[dist <= max(10 * float(dist.min()), 1e-4 * span)]
+        i = int(near[np.argmin(crit[near])])
     # a few points back along its own branch, so that the point is approached as it was found
     first = int(np.flatnonzero(ids == ids[i])[0])
     j = max(first, i - 3)
