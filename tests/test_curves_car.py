@@ -228,6 +228,21 @@ def test_a_row_not_located_again_starts_the_curve_from_its_branch_point(fold, mo
     assert "--from" in str(e.value)
 
 
+def test_codim2_rows_drop_a_point_found_twice_and_keep_a_neighbour():
+    """A codimension-2 point located again (at a chunk's restart, or by both halves) 1e-9 off is one
+    row; the same kind 1e-3 deg away is another."""
+    from types import SimpleNamespace as NS
+
+    def point(a, f):
+        return NS(kind="arnold-tongue", detail="1/6", params=np.array([a, f]), rotation=1 / 6, kappa=0.5,
+                  normal_form=float("nan"), ok=True, reason="")
+    halves = [[NS(special=[point(261.5757712, 2.8491146)]), NS(special=[point(261.5757708, 2.8491146)])],
+              [NS(special=[point(261.5757712 + 1e-9, 2.8491146), point(261.5767712, 2.8491146)])]]
+    rows = curves.codim2_rows(halves, ("alpha", "f"), ROAD, NEIMARK_SACKER, 1)
+    assert len(rows) == 2 and [r[3] for r in rows] == ["261.57577", "261.57677"]
+    assert all(len(r) == len(curves.CODIM2_HEADER) for r in rows)
+
+
 def test_chaosmap_refuses_a_bad_overlay_before_computing(tmp_path, capsys):
     rc, err = _run(["--x", "alpha=0,10", "--y", "f=3.2", "--overlay", str(tmp_path / "none.npz"),
                     "--scheduler", "none"], tmp_path, capsys, chaosmap)

@@ -234,15 +234,17 @@ def start_of(a: dict) -> np.ndarray:
 
 def codim2_rows(halves, names, road: Road, curve_kind: str, period: int) -> list[list]:
     """One row per codimension-2 point of both halves (CODIM2_HEADER), repeats (a point located
-    again at a chunk's restart) dropped."""
-    rows, seen = [], set()
+    again at a chunk's restart or by both halves: the same kind within 1e-6 relative in both
+    parameters) dropped."""
+    rows, seen = [], []
     for chunks in halves:
         for c in chunks:
             for s in c.special:
-                key = (s.kind, s.detail, round(float(s.params[0]), 7), round(float(s.params[1]), 7))
-                if key in seen:
+                p = np.asarray(s.params, float)
+                if any(k == (s.kind, s.detail) and np.all(np.abs(p - q) <= 1e-6 * np.maximum(1.0, np.abs(q)))
+                       for k, q in seen):
                     continue
-                seen.add(key)
+                seen.append(((s.kind, s.detail), p))
                 f = forcing_frequency(names, s.params, road)[0]
                 torus = s.rotation * f / period if np.isfinite(s.rotation) else math.nan
                 rows.append([s.kind, KINDS.get(s.kind, ("",))[0], names[0], f"{s.params[0]:.8g}", names[1],
