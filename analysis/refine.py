@@ -138,7 +138,7 @@ class Refinement:
     owner: np.ndarray
     computed_in: np.ndarray
     rounds: list
-    skipped: np.ndarray | None = None
+    skipped: np.ndarray
 
 
 def coarse_points(ny: int, nx: int, levels: int) -> tuple[np.ndarray, np.ndarray]:
@@ -278,7 +278,7 @@ def edge_fill_plans(state: Refinement) -> list[FillPlan]:
     """How the skipped edge midpoints are filled, one plan per grid level, coarsest first (apply them
     in this order, before fill_plan: an edge's ends are of a coarser level): from the two ends of the
     edge (degenerate leaves: the categorical values from an end, the real ones their mean)."""
-    if state.skipped is None or not state.skipped.any():
+    if not state.skipped.any():
         return []
     N = state.levels
     iy, ix = np.nonzero(state.skipped)
@@ -301,7 +301,7 @@ def fill_plan(state: Refinement) -> FillPlan:
     """How each point neither known nor skipped is filled: from the finest leaf among the (up to
     four) finest cells around it (they agree: see the module docstring)."""
     N, owner = state.levels, state.owner.astype(np.int64)
-    iy, ix = np.nonzero(~(state.known | state.skipped) if state.skipped is not None else ~state.known)
+    iy, ix = np.nonzero(~(state.known | state.skipped))
     ncy, ncx = owner.shape
     best = np.full(iy.shape, -1)
     cy, cx = np.zeros_like(iy), np.zeros_like(ix)

@@ -329,6 +329,6 @@ def relocate(params: Params, road: Road, param: str, kind: str, value: float, pe
                         critical=complex("nan"), eigenvector=np.full(len(X[i]), np.nan),
                         monodromy=np.full((len(X[i]),) * 2, np.nan), jp=None, frequency=math.nan,
                         rotation=math.nan, turns_back=False, index=i, residual=math.nan, locate_tol=math.nan,
-                        forcing_period=math.nan, detail=wheel if kind == GRAZING else "",
+                        forcing_period=math.nan,
                         reason=f"not located again (continued from {param} = {values[j]:.8g} to {stop:.8g}): "
                                f"the curve starts from the branch point at {param} = {values[i]:.8g}")
